@@ -1,0 +1,95 @@
+"""The one place that builds Zenoh configs.
+
+Default: peer mode, multicast scouting off, listening on a random loopback port, so a process
+runs anywhere with no router and never talks to the LAN by accident. ``connect``/``listen``
+endpoints or a Zenoh JSON5 file give the robot/laptop split. Values passed to ``insert_json5``
+are JSON5 *text* (zenoh-mcap.md §0 rule 1), hence ``json.dumps`` everywhere.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+import zenoh
+
+#: Reconnect quickly after a link drop (default back-off makes it ~2 s; zenoh-mcap.md §3).
+FAST_RETRY = {"period_init_ms": 100, "period_max_ms": 1000, "period_increase_factor": 1.5}
+#: A hung peer is declared dead after this lease (the side that hangs decides; §1.6).
+DEFAULT_LEASE_MS = 2000
+
+
+@dataclasses.dataclass(frozen=True)
+class BusConfig:
+    """How a process joins the Zenoh network; built from command-line options or a launch file."""
+
+    mode: str = "peer"
+    connect: tuple[str, ...] = ()
+    listen: tuple[str, ...] = ()
+    config_file: str | None = None
+    lease_ms: int = DEFAULT_LEASE_MS
+    extra: tuple[tuple[str, Any], ...] = ()
+
+    @classmethod
+    def from_env(cls) -> BusConfig:
+        """Endpoints from RETRACE_CONNECT / RETRACE_LISTEN (comma-separated), RETRACE_ZENOH_CONFIG."""
+        def split(name: str) -> tuple[str, ...]:
+            return tuple(e for e in os.environ.get(name, "").split(",") if e)
+
+        return cls(
+            mode=os.environ.get("RETRACE_ZENOH_MODE", "peer"),
+            connect=split("RETRACE_CONNECT"),
+            listen=split("RETRACE_LISTEN"),
+            config_file=os.environ.get("RETRACE_ZENOH_CONFIG") or None,
+        )
+
+    def with_overrides(self, **changes: Any) -> BusConfig:
+        """A copy with the given fields replaced where the new value is set."""
+        return dataclasses.replace(self, **{k: v for k, v in changes.items() if v not in (None, (), [])})
+
+    def to_args(self) -> list[str]:
+        """The command-line options that recreate this config in a child process."""
+        args: list[str] = []
+        for endpoint in self.connect:
+            args += ["--connect", endpoint]
+        for endpoint in self.listen:
+            args += ["--listen", endpoint]
+        if self.config_file:
+            args += ["--zenoh-config", self.config_file]
+        if self.mode != "peer":
+            args += ["--zenoh-mode", self.mode]
+        return args
+
+
+def build_zenoh_config(bus: BusConfig) -> zenoh.Config:
+    """A ``zenoh.Config`` for ``bus``; a config file is the base, explicit options override it."""
+    if bus.config_file:
+        path = Path(bus.config_file)
+        if not path.is_file():
+            raise FileNotFoundError(f"Zenoh config file {path} does not exist")
+        cfg = zenoh.Config.from_file(str(path))
+    else:
+        cfg = zenoh.Config()
+        _put(cfg, "scouting/multicast/enabled", False)
+        _put(cfg, "transport/link/tx/lease", bus.lease_ms)
+        _put(cfg, "connect/retry", FAST_RETRY)
+        if not bus.listen:
+            # A random loopback port: other peers on this host can be told about it (status
+            # replies carry it), and nothing is opened to the network unless asked for.
+            _put(cfg, "listen/endpoints", ["tcp/127.0.0.1:0"])
+    if not bus.config_file or bus.mode != "peer":
+        _put(cfg, "mode", bus.mode)
+    if bus.listen:
+        _put(cfg, "listen/endpoints", list(bus.listen))
+    if bus.connect:
+        _put(cfg, "connect/endpoints", list(bus.connect))
+    for key, value in bus.extra:
+        _put(cfg, key, value)
+    return cfg
+
+
+def _put(cfg: zenoh.Config, key: str, value: Any) -> None:
+    cfg.insert_json5(key, json.dumps(value))

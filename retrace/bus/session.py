@@ -1,0 +1,318 @@
+"""A thin typed layer over a Zenoh session: publish/subscribe messages, latest-only frames,
+request/reply, liveliness. Nothing here knows about robots.
+
+Rules it enforces so that no process stalls (zenoh-mcap.md §0): every subscription is either a
+short callback or a ``RingChannel`` (never an unread FIFO); every declared object is kept on the
+``Bus`` until it closes; every query is finalised; every decode failure is counted and logged
+instead of raised into Zenoh's threads.
+"""
+
+from __future__ import annotations
+
+import collections
+import logging
+import os
+import threading
+import time
+from collections.abc import Callable
+from typing import Any, Generic, TypeVar
+
+import zenoh
+
+from retrace import messages
+from retrace.bus.config import DEFAULT_LEASE_MS, BusConfig, build_zenoh_config
+from retrace.bus.keys import Keys
+
+log = logging.getLogger("retrace.bus")
+M = TypeVar("M", bound=messages.Message)
+
+#: Local rendezvous so that peers on one host find each other with multicast off: the first
+#: process binds it, the rest connect to it and then meet directly by gossip.
+DEFAULT_RENDEZVOUS = "tcp/127.0.0.1:7450"
+
+
+class Counters:
+    """Thread-safe message counters by name (``received``, ``published``, ``rejected`` …)."""
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._values: collections.Counter[str] = collections.Counter()
+
+    def add(self, name: str, n: int = 1) -> None:
+        """Increase counter ``name`` by ``n``."""
+        with self._lock:
+            self._values[name] += n
+
+    def snapshot(self) -> dict[str, int]:
+        """A copy of every counter."""
+        with self._lock:
+            return dict(self._values)
+
+    def __getitem__(self, name: str) -> int:
+        with self._lock:
+            return self._values[name]
+
+
+class Publisher(Generic[M]):
+    """Publishes one message type on one key; stamps sequence numbers if asked."""
+
+    def __init__(self, bus: Bus, key: str, cls: type[M], publisher: zenoh.Publisher) -> None:
+        self.key, self.cls = key, cls
+        self._bus, self._pub = bus, publisher
+        self._seq = 0
+        self._lock = threading.Lock()
+
+    def next_seq(self) -> int:
+        """The next sequence number of this publisher (monotonic from 1, per process)."""
+        with self._lock:
+            self._seq += 1
+            return self._seq
+
+    def put(self, message: M) -> None:
+        """Encode and publish ``message``; an invalid one is counted and raises MessageError."""
+        try:
+            payload = messages.encode(message)
+        except messages.MessageError:
+            self._bus.counters.add("publish_refused")
+            raise
+        self._pub.put(payload)
+        self._bus.counters.add("published")
+
+    @property
+    def matched(self) -> bool:
+        """Whether any subscriber currently matches this key."""
+        return bool(self._pub.matching_status.matching)
+
+    def wait_matched(self, timeout_s: float) -> bool:
+        """Block until a subscriber matches (or the timeout); True if one did."""
+        end = time.monotonic() + timeout_s
+        while not self.matched:
+            if time.monotonic() > end:
+                return False
+            time.sleep(0.005)
+        return True
+
+
+class Latest(Generic[M]):
+    """Latest-only subscription (RingChannel(1)): a slow reader always gets the newest sample."""
+
+    def __init__(self, bus: Bus, key: str, cls: type[M], sub: zenoh.Subscriber) -> None:
+        self.key, self.cls = key, cls
+        self._bus, self._sub = bus, sub
+
+    def take(self, timeout_s: float | None = None) -> M | None:
+        """The newest valid message, waiting up to ``timeout_s`` (None: don't wait)."""
+        end = None if timeout_s is None else time.monotonic() + timeout_s
+        while True:
+            sample = self._sub.try_recv()
+            if sample is None:
+                if end is None or time.monotonic() >= end:
+                    return None
+                time.sleep(0.001)
+                continue
+            message = self._bus._decode(self.cls, sample)
+            if message is not None:
+                return message
+
+
+class Bus:
+    """One Zenoh session of one process, scoped to one robot's namespace."""
+
+    def __init__(self, robot: str, config: BusConfig | None = None) -> None:
+        self.keys = Keys(robot)
+        self.config = config or BusConfig()
+        self.counters = Counters()
+        self.session = _open_session(self.config)
+        self.instance = str(self.session.zid())[:8]
+        self._keep: list[Any] = []  # declared Zenoh objects live as long as the bus (pitfall 10)
+        self._reject_log_at: dict[str, float] = {}
+        self._closed = False
+
+    # ---------------------------------------------------------------- publish / subscribe
+    def publisher(
+        self, stream: str, cls: type[M], *, command: bool = False, absolute: bool = False
+    ) -> Publisher[M]:
+        """A typed publisher on ``stream``. ``command=True``: real-time priority, express, DROP."""
+        key = stream if absolute else self.keys.data(stream)
+        encoding = zenoh.Encoding("application/msgpack").with_schema(cls.schema_name())
+        if command:
+            pub = self.session.declare_publisher(
+                key, encoding=encoding, congestion_control=zenoh.CongestionControl.DROP,
+                priority=zenoh.Priority.REAL_TIME, express=True,
+            )
+        else:
+            pub = self.session.declare_publisher(
+                key, encoding=encoding, congestion_control=zenoh.CongestionControl.DROP
+            )
+        self._keep.append(pub)
+        return Publisher(self, key, cls, pub)
+
+    def subscribe(
+        self,
+        stream: str,
+        cls: type[M],
+        callback: Callable[[M], None],
+        *,
+        absolute: bool = False,
+        with_key: bool = False,
+    ) -> None:
+        """Call ``callback(message)`` (or ``callback(message, key)``) for each valid sample.
+
+        Runs on a Zenoh thread: keep the callback short. Invalid samples are counted as
+        ``rejected`` and logged (rate-limited); exceptions in the callback are logged, never raised.
+        """
+        key = stream if absolute else self.keys.data(stream)
+
+        def on_sample(sample: zenoh.Sample) -> None:
+            if sample.kind != zenoh.SampleKind.PUT:
+                return
+            message = self._decode(cls, sample)
+            if message is None:
+                return
+            try:
+                if with_key:
+                    callback(message, str(sample.key_expr))  # type: ignore[call-arg]
+                else:
+                    callback(message)
+            except Exception:
+                self.counters.add("callback_errors")
+                log.exception("callback for %s failed", sample.key_expr)
+
+        self._keep.append(self.session.declare_subscriber(key, on_sample))
+
+    def subscribe_raw(self, key_expr: str, callback: Callable[[str, bytes, str], None]) -> None:
+        """Untyped subscription for tools (echo, recorder): ``callback(key, payload, encoding)``."""
+
+        def on_sample(sample: zenoh.Sample) -> None:
+            if sample.kind != zenoh.SampleKind.PUT:
+                return
+            self.counters.add("received")
+            try:
+                callback(str(sample.key_expr), sample.payload.to_bytes(), str(sample.encoding))
+            except Exception:
+                self.counters.add("callback_errors")
+                log.exception("callback for %s failed", sample.key_expr)
+
+        self._keep.append(self.session.declare_subscriber(key_expr, on_sample))
+
+    def latest(self, stream: str, cls: type[M], *, absolute: bool = False) -> Latest[M]:
+        """A latest-only subscription, for frames: read it with ``take()``."""
+        key = stream if absolute else self.keys.data(stream)
+        sub = self.session.declare_subscriber(key, zenoh.handlers.RingChannel(1))
+        self._keep.append(sub)
+        return Latest(self, key, cls, sub)
+
+    def _decode(self, cls: type[M], sample: zenoh.Sample) -> M | None:
+        self.counters.add("received")
+        try:
+            return messages.decode(cls, sample.payload.to_bytes())
+        except messages.MessageError as exc:
+            self.counters.add("rejected")
+            key = str(sample.key_expr)
+            now = time.monotonic()
+            if now - self._reject_log_at.get(key, -1e9) > 1.0:  # at most one line a second per key
+                self._reject_log_at[key] = now
+                log.warning("rejected a message on %s: %s (rejected so far: %d)",
+                            key, exc, self.counters["rejected"])
+            return None
+
+    # ---------------------------------------------------------------- request / reply
+    def serve(self, key: str, handler: Callable[[dict[str, str], bytes | None], messages.Message]) -> None:
+        """Answer queries on absolute ``key`` with ``handler(parameters, payload) → Message``.
+
+        A handler that raises is answered with an error ServiceReply; the query is always closed.
+        """
+
+        def on_query(query: zenoh.Query) -> None:
+            with query:
+                params = {k: v for k, v in query.parameters.items()} if query.parameters else {}
+                payload = query.payload.to_bytes() if query.payload is not None else None
+                try:
+                    reply = handler(params, payload)
+                except Exception as exc:
+                    log.warning("service %s failed: %s", key, exc)
+                    reply = messages.ServiceReply(0, time.time_ns(), "", False, f"{type(exc).__name__}: {exc}")
+                try:
+                    query.reply(key, messages.encode(reply))
+                except Exception:
+                    log.exception("could not reply on %s", key)
+
+        self._keep.append(self.session.declare_queryable(key, on_query))
+
+    def request(
+        self,
+        key_expr: str,
+        cls: type[M],
+        parameters: dict[str, str] | None = None,
+        payload: bytes | None = None,
+        timeout_s: float = 2.0,
+    ) -> list[M]:
+        """Query ``key_expr`` and return every valid reply of type ``cls`` (errors are logged)."""
+        selector = zenoh.Selector(key_expr, parameters or {}) if parameters else key_expr
+        out: list[M] = []
+        kwargs: dict[str, Any] = {"timeout": timeout_s, "consolidation": zenoh.ConsolidationMode.NONE}
+        if payload is not None:
+            kwargs["payload"] = payload
+        for reply in self.session.get(selector, **kwargs):
+            if reply.ok is None:
+                log.debug("error reply on %s: %r", key_expr, reply.err.payload.to_bytes())
+                continue
+            try:
+                out.append(messages.decode(cls, reply.ok.payload.to_bytes()))
+            except messages.MessageError as exc:
+                log.warning("bad reply on %s: %s", key_expr, exc)
+        return out
+
+    # ---------------------------------------------------------------- liveliness
+    def declare_token(self, key: str) -> None:
+        """Hold a liveliness token on ``key`` for the life of the bus."""
+        self._keep.append(self.session.liveliness().declare_token(key))
+
+    def watch_liveliness(self, key_expr: str, callback: Callable[[str, bool], None]) -> None:
+        """``callback(key, alive)`` on every token appearance/disappearance, existing ones included."""
+
+        def on_sample(sample: zenoh.Sample) -> None:
+            try:
+                callback(str(sample.key_expr), sample.kind == zenoh.SampleKind.PUT)
+            except Exception:
+                log.exception("liveliness callback failed")
+
+        self._keep.append(self.session.liveliness().declare_subscriber(key_expr, on_sample, history=True))
+
+    def alive(self, key_expr: str, timeout_s: float = 1.0) -> list[str]:
+        """Keys of the liveliness tokens alive now under ``key_expr``."""
+        replies = self.session.liveliness().get(key_expr, timeout=timeout_s)
+        return sorted(str(r.ok.key_expr) for r in replies if r.ok is not None)
+
+    # ---------------------------------------------------------------- lifetime
+    def close(self) -> None:
+        """Undeclare everything and close the session (idempotent)."""
+        if self._closed:
+            return
+        self._closed = True
+        self._keep.clear()
+        try:
+            self.session.close()
+        except Exception as exc:  # a close timeout must not turn a clean exit into a crash
+            log.warning("zenoh session close: %s", exc)
+
+    def __enter__(self) -> Bus:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def _open_session(config: BusConfig) -> zenoh.Session:
+    """Open a session; with no endpoints given, join (or become) the local rendezvous."""
+    if config.connect or config.listen or config.config_file:
+        return zenoh.open(build_zenoh_config(config))
+    rendezvous = os.environ.get("RETRACE_RENDEZVOUS", DEFAULT_RENDEZVOUS)
+    try:
+        return zenoh.open(build_zenoh_config(config.with_overrides(listen=(rendezvous,))))
+    except zenoh.ZError:
+        # Someone holds the rendezvous: listen on a random port and meet the others through it.
+        return zenoh.open(build_zenoh_config(config.with_overrides(connect=(rendezvous,))))
+
+
+__all__ = ["Bus", "Counters", "Latest", "Publisher", "DEFAULT_LEASE_MS", "DEFAULT_RENDEZVOUS"]

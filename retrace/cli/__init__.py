@@ -1,0 +1,1 @@
+"""The ``retrace`` command line: one module per subcommand, registered in ``main.COMMANDS``."""

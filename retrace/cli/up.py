@@ -1,0 +1,75 @@
+"""``retrace up FILE [--host NAME]``: start this host's processes of a launch file.
+
+Restarts (or reports) a process that dies, by its ``restart`` policy; Ctrl-C or SIGTERM stops
+them all. The robot/laptop split is two ``up`` calls, one on each machine, with one file.
+"""
+
+from __future__ import annotations
+
+import argparse
+import socket
+import sys
+import time
+
+from retrace.launch.launch_file import LaunchFileError, load_launch_file
+from retrace.launch.supervisor import Supervisor, free_loopback_port
+from retrace.runtime.process import ProcessRuntime, add_process_arguments
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Options of ``retrace up``."""
+    parser = argparse.ArgumentParser(prog="retrace up", description=__doc__)
+    parser.add_argument("file", help="launch file (TOML)")
+    parser.add_argument("--host", default=None,
+                        help="which host's processes to start (default: this machine's hostname, "
+                             "or the only host of the file)")
+    parser.add_argument("--dry-run", action="store_true", help="print what would start, start nothing")
+    add_process_arguments(parser)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Supervise until interrupted; exit 1 if the file or host is unusable."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        launch = load_launch_file(args.file)
+        host = args.host
+        if host is None:
+            host = socket.gethostname() if socket.gethostname() in launch.hosts else None
+            if host is None and len(launch.hosts) == 1:
+                host = next(iter(launch.hosts))
+            if host is None:
+                raise LaunchFileError(f"{args.file}: say which host with --host ({', '.join(sorted(launch.hosts))})")
+        specs = launch.for_host(host)
+    except LaunchFileError as exc:
+        print(f"retrace up: {exc}", file=sys.stderr)
+        return 1
+    if args.dry_run:
+        for spec in specs:
+            print(f"{spec.name}: retrace {' '.join(spec.command)} (restart={spec.restart})")
+        return 0
+    spec = launch.hosts[host]
+    port = free_loopback_port()
+    args.robot = launch.robot
+    args.name = args.name or host.replace(" ", "_").lower()
+    args.zenoh_mode = "router"
+    args.listen = [*args.listen, *spec.listen, f"tcp/127.0.0.1:{port}"]
+    args.connect = [*args.connect, *spec.connect]
+    args.zenoh_config = args.zenoh_config or spec.zenoh_config
+    runtime = ProcessRuntime("launcher", args)
+    supervisor = Supervisor(launch, host, f"tcp/127.0.0.1:{port}")
+    runtime.info["host"] = host
+    supervisor.start()
+    runtime.state = "supervising"
+    try:
+        while not runtime.wait(0.2):
+            for event in supervisor.poll(time.monotonic()):
+                runtime.log.warning(event)
+                runtime.counters.add("child_exits" if "exited" in event else "child_restarts")
+            runtime.info.update(supervisor.summary())
+    finally:
+        runtime.log.info("stopping %d processes", len(supervisor.children))
+        supervisor.stop()
+        runtime.close()
+    return 0

@@ -1,0 +1,1 @@
+"""The functional core: pure functions and dataclasses on numpy arrays. No I/O, no clock."""

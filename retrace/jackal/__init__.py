@@ -1,0 +1,1 @@
+"""The Clearpath Jackal's motor-control MCU: rosserial protocol, kinematics, wheel models."""

@@ -1,0 +1,1 @@
+"""Launch files (TOML) and the supervisor that runs one host's share of them."""

@@ -1,0 +1,142 @@
+"""Launch files: which processes run on which host, and how each host joins the network.
+
+```toml
+robot = "jackal"                       # namespace of every process
+
+[hosts.robot]                          # the Jackal: listens for the laptop
+listen = ["tcp/0.0.0.0:7447"]
+
+[hosts.laptop]                         # connects to the robot
+connect = ["tcp/192.168.131.1:7447"]
+
+[[process]]
+name = "driver"
+host = "robot"
+command = "jackal-driver --port /dev/jackal"
+restart = "on-failure"                 # always | on-failure | never
+```
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import shlex
+import tomllib
+from pathlib import Path
+from typing import Any
+
+from retrace.bus.keys import check_chunk
+
+RESTART_POLICIES = ("always", "on-failure", "never")
+
+
+class LaunchFileError(ValueError):
+    """A launch file that cannot be used; the message names the file and the problem."""
+
+
+@dataclasses.dataclass(frozen=True)
+class HostSpec:
+    """How one host's launcher joins the Zenoh network."""
+
+    name: str
+    listen: tuple[str, ...] = ()
+    connect: tuple[str, ...] = ()
+    zenoh_config: str | None = None
+
+
+@dataclasses.dataclass(frozen=True)
+class ProcessSpec:
+    """One process of the launch: a ``retrace`` command line run on one host."""
+
+    name: str
+    host: str
+    command: tuple[str, ...]
+    restart: str = "on-failure"
+    max_restarts: int = 5
+    env: tuple[tuple[str, str], ...] = ()
+
+
+@dataclasses.dataclass(frozen=True)
+class LaunchFile:
+    """A parsed, validated launch file."""
+
+    path: Path
+    robot: str
+    hosts: dict[str, HostSpec]
+    processes: tuple[ProcessSpec, ...]
+
+    def for_host(self, host: str) -> list[ProcessSpec]:
+        """The processes assigned to ``host`` (an unknown host is an error)."""
+        if host not in self.hosts:
+            raise LaunchFileError(f"{self.path}: no host {host!r} (hosts: {', '.join(sorted(self.hosts))})")
+        return [p for p in self.processes if p.host == host]
+
+
+def load_launch_file(path: str | Path) -> LaunchFile:
+    """Read and validate a launch file; relative config paths resolve next to the file."""
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise LaunchFileError(f"{path}: no such launch file") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise LaunchFileError(f"{path}: not valid TOML: {exc}") from None
+    return parse_launch(data, path)
+
+
+def parse_launch(data: dict[str, Any], path: Path) -> LaunchFile:
+    """Validate the TOML document ``data`` read from ``path``."""
+    def fail(msg: str) -> LaunchFileError:
+        return LaunchFileError(f"{path}: {msg}")
+
+    robot = data.get("robot", "jackal")
+    try:
+        check_chunk(robot)
+    except (ValueError, TypeError):
+        raise fail(f"robot {robot!r} is not a valid namespace") from None
+    hosts: dict[str, HostSpec] = {}
+    for name, spec in (data.get("hosts") or {}).items():
+        if not isinstance(spec, dict):
+            raise fail(f"[hosts.{name}] must be a table")
+        unknown = set(spec) - {"listen", "connect", "zenoh_config"}
+        if unknown:
+            raise fail(f"[hosts.{name}]: unknown keys {sorted(unknown)}")
+        config = spec.get("zenoh_config")
+        if config is not None:
+            config = str((path.parent / config).resolve())
+        hosts[name] = HostSpec(name, tuple(spec.get("listen", ())), tuple(spec.get("connect", ())), config)
+    processes: list[ProcessSpec] = []
+    names: set[str] = set()
+    for i, spec in enumerate(data.get("process") or []):
+        where = f"[[process]] #{i + 1}"
+        if not isinstance(spec, dict) or "name" not in spec or "command" not in spec:
+            raise fail(f"{where} needs a name and a command")
+        name = spec["name"]
+        try:
+            check_chunk(name)
+        except (ValueError, TypeError):
+            raise fail(f"{where}: name {name!r} is not a valid chunk") from None
+        if name in names:
+            raise fail(f"{where}: duplicate process name {name!r}")
+        names.add(name)
+        host = spec.get("host", "localhost")
+        if host not in hosts:
+            if host == "localhost":
+                hosts.setdefault("localhost", HostSpec("localhost"))
+            else:
+                raise fail(f"{where} ({name}): host {host!r} is not declared under [hosts]")
+        command = spec["command"]
+        command = tuple(shlex.split(command) if isinstance(command, str) else command)
+        if not command or not all(isinstance(c, str) for c in command):
+            raise fail(f"{where} ({name}): command must be a string or a list of strings")
+        restart = spec.get("restart", "on-failure")
+        if restart not in RESTART_POLICIES:
+            raise fail(f"{where} ({name}): restart {restart!r} not one of {RESTART_POLICIES}")
+        env = spec.get("env", {})
+        if not isinstance(env, dict):
+            raise fail(f"{where} ({name}): env must be a table")
+        processes.append(ProcessSpec(
+            name, host, command, restart, int(spec.get("max_restarts", 5)),
+            tuple((str(k), str(v)) for k, v in env.items()),
+        ))
+    return LaunchFile(path, robot, hosts, tuple(processes))

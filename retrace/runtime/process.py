@@ -1,0 +1,126 @@
+"""What every retrace process shares: command-line options for the bus, logging, a liveliness
+token per instance, a status service with message counters, and clean shutdown on signals.
+
+A process's ``main`` builds its parser with :func:`add_process_arguments`, makes a
+:class:`ProcessRuntime`, wires its core to the bus, then blocks in :meth:`ProcessRuntime.wait`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import os
+import signal
+import socket
+import threading
+import time
+from types import FrameType
+
+from retrace import messages
+from retrace.bus import keys as keymod
+from retrace.bus.config import BusConfig
+from retrace.bus.session import Bus
+from retrace.runtime.clock import BusClock, Clock, WallClock
+
+DEFAULT_ROBOT = "jackal"
+
+
+def add_process_arguments(parser: argparse.ArgumentParser, default_name: str | None = None) -> None:
+    """Options every process takes: namespace, instance name, Zenoh endpoints, clock, logging."""
+    group = parser.add_argument_group("bus and runtime")
+    group.add_argument("--robot", default=os.environ.get("RETRACE_ROBOT", DEFAULT_ROBOT),
+                       help="robot namespace: keys live under retrace/<robot>/ (env RETRACE_ROBOT)")
+    group.add_argument("--name", default=default_name,
+                       help="instance name shown by `retrace status` (default: the process kind)")
+    group.add_argument("--connect", action="append", default=[], metavar="ENDPOINT",
+                       help="Zenoh endpoint to connect to, e.g. tcp/192.168.1.10:7447 (repeatable)")
+    group.add_argument("--listen", action="append", default=[], metavar="ENDPOINT",
+                       help="Zenoh endpoint to listen on, e.g. tcp/0.0.0.0:7447 (repeatable)")
+    group.add_argument("--zenoh-config", default=None, metavar="FILE",
+                       help="Zenoh JSON5 config file (TLS, auth, routers); options above override it")
+    group.add_argument("--zenoh-mode", default="peer", choices=["peer", "client", "router"],
+                       help="Zenoh session mode (default: peer)")
+    group.add_argument("--sim-time", action="store_true",
+                       default=os.environ.get("RETRACE_SIM_TIME") == "1",
+                       help="take time from sim/clock (simulation and replay) instead of the wall clock")
+    group.add_argument("--log-level", default=os.environ.get("RETRACE_LOG_LEVEL", "INFO"),
+                       help="DEBUG, INFO, WARNING or ERROR")
+
+
+def bus_config_from_args(args: argparse.Namespace) -> BusConfig:
+    """The BusConfig described by the common options, on top of the RETRACE_* environment."""
+    return BusConfig.from_env().with_overrides(
+        connect=tuple(args.connect), listen=tuple(args.listen),
+        config_file=args.zenoh_config, mode=args.zenoh_mode if args.zenoh_mode != "peer" else None,
+    )
+
+
+def setup_logging(level: str, name: str) -> None:
+    """One log line format for every process: time, process name, level, message."""
+    logging.basicConfig(
+        level=getattr(logging, level.upper(), logging.INFO),
+        format=f"%(asctime)s {name} %(levelname)s %(name)s: %(message)s",
+    )
+
+
+class ProcessRuntime:
+    """Bus, identity, counters, status service and shutdown of one process instance."""
+
+    def __init__(self, kind: str, args: argparse.Namespace) -> None:
+        self.kind = keymod.check_chunk(kind)
+        self.name = keymod.check_chunk(args.name or kind)
+        setup_logging(args.log_level, f"{self.kind}/{self.name}")
+        self.log = logging.getLogger(f"retrace.{self.kind}")
+        self.stop_event = threading.Event()
+        self.state = "starting"
+        self.info: dict[str, str] = {}
+        self.started_ns = time.time_ns()
+        self.bus = Bus(args.robot, bus_config_from_args(args))
+        self.keys = self.bus.keys
+        self.counters = self.bus.counters
+        self.clock: Clock = BusClock(self.bus) if args.sim_time else WallClock()
+        self.bus.serve(
+            self.keys.service(self.kind, self.name, self.bus.instance, "status"), self._on_status
+        )
+        self.bus.declare_token(self.keys.liveliness(self.kind, self.name, self.bus.instance))
+        self._install_signal_handlers()
+        self.log.info("up as %s/%s instance %s in namespace %s (pid %d)",
+                      self.kind, self.name, self.bus.instance, self.keys.robot, os.getpid())
+
+    def _install_signal_handlers(self) -> None:
+        if threading.current_thread() is not threading.main_thread():
+            return
+
+        def on_signal(signum: int, _frame: FrameType | None) -> None:
+            self.log.info("%s received: stopping", signal.Signals(signum).name)
+            self.stop_event.set()
+
+        signal.signal(signal.SIGINT, on_signal)
+        signal.signal(signal.SIGTERM, on_signal)
+
+    def _on_status(self, _params: dict[str, str], _payload: bytes | None) -> messages.ProcessStatus:
+        return messages.ProcessStatus(
+            seq=0, stamp_ns=time.time_ns(), frame_id="", kind=self.kind, name=self.name,
+            instance=self.bus.instance, pid=os.getpid(), host=socket.gethostname(),
+            started_ns=self.started_ns, state=self.state, counters=self.counters.snapshot(),
+            info=dict(self.info),
+        )
+
+    def now_ns(self) -> int:
+        """The process's current time (wall or sim clock) in ns."""
+        return self.clock.now_ns()
+
+    def wait(self, timeout_s: float | None = None) -> bool:
+        """Block until asked to stop (or the timeout); True if stopping."""
+        return self.stop_event.wait(timeout_s)
+
+    def stop(self) -> None:
+        """Ask every loop of this process to end."""
+        self.stop_event.set()
+
+    def close(self) -> None:
+        """Withdraw the liveliness token and close the session."""
+        self.state = "stopped"
+        self.stop_event.set()
+        self.bus.close()
+        self.log.info("stopped")
