@@ -10,6 +10,7 @@ instead of raised into Zenoh's threads.
 from __future__ import annotations
 
 import collections
+import dataclasses
 import logging
 import os
 import threading
@@ -304,15 +305,23 @@ class Bus:
 
 
 def _open_session(config: BusConfig) -> zenoh.Session:
-    """Open a session; with no endpoints given, join (or become) the local rendezvous."""
-    if config.connect or config.listen or config.config_file:
-        return zenoh.open(build_zenoh_config(config))
+    """Open a session that also joins (or becomes) this host's rendezvous.
+
+    Without a Zenoh config file, every session either listens on the rendezvous endpoint (the
+    first one on the host) or connects to it, in addition to its own endpoints; so local tools
+    such as ``retrace status`` always find the local processes. ``RETRACE_RENDEZVOUS=off``
+    disables it (then only explicit endpoints are used).
+    """
     rendezvous = os.environ.get("RETRACE_RENDEZVOUS", DEFAULT_RENDEZVOUS)
+    if config.config_file or rendezvous in ("", "off"):
+        return zenoh.open(build_zenoh_config(config))
     try:
-        return zenoh.open(build_zenoh_config(config.with_overrides(listen=(rendezvous,))))
+        return zenoh.open(build_zenoh_config(
+            dataclasses.replace(config, listen=(*config.listen, rendezvous))))
     except zenoh.ZError:
-        # Someone holds the rendezvous: listen on a random port and meet the others through it.
-        return zenoh.open(build_zenoh_config(config.with_overrides(connect=(rendezvous,))))
+        # Someone holds the rendezvous: keep our own endpoints and meet the others through it.
+        return zenoh.open(build_zenoh_config(
+            dataclasses.replace(config, connect=(*config.connect, rendezvous))))
 
 
-__all__ = ["Bus", "Counters", "Latest", "Publisher", "DEFAULT_LEASE_MS", "DEFAULT_RENDEZVOUS"]
+__all__ = ["DEFAULT_LEASE_MS", "DEFAULT_RENDEZVOUS", "Bus", "Counters", "Latest", "Publisher"]

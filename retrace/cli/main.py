@@ -16,6 +16,12 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "echo": ("retrace.cli.echo", "print decoded messages of a key live"),
     "ping": ("retrace.cli.ping", "measure bus latency to a pong process"),
     "pong": ("retrace.processes.pong.process", "diagnostic process answering pings"),
+    "record": ("retrace.cli.record", "record the namespace (or given keys) to an MCAP file"),
+    "replay": ("retrace.cli.replay", "publish a recording back onto Zenoh with its timing"),
+    "replay-control": ("retrace.cli.replay_control", "pause, resume or step a running replay"),
+    "recordings": ("retrace.cli.recordings", "list, summarise or recover MCAP recordings"),
+    "export": ("retrace.cli.export", "export a recording to Foxglove-readable MCAP"),
+    "plot": ("retrace.cli.plot", "plot trajectories and errors of a recording"),
 }
 
 

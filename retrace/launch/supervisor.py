@@ -8,6 +8,7 @@ supervisor dies (PR_SET_PDEATHSIG), so a killed launcher never leaves orphans.
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import dataclasses
 import logging
@@ -33,10 +34,8 @@ def free_loopback_port() -> int:
 
 
 def _die_with_parent() -> None:  # runs in the child between fork and exec
-    try:
+    with contextlib.suppress(OSError):
         ctypes.CDLL("libc.so.6", use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
-    except OSError:
-        pass
     os.setpgrp()  # Ctrl-C in the terminal goes to the supervisor, which stops children in order
 
 
@@ -96,7 +95,7 @@ class Supervisor:
                         events.append(f"{child.spec.name} exited with {rc}; restarting in {delay:.1f} s")
                     else:
                         child.state = "exited" if rc == 0 else "failed"
-                        why = "gave up after {} restarts".format(child.restarts) if wants else f"restart={policy}"
+                        why = f"gave up after {child.restarts} restarts" if wants else f"restart={policy}"
                         events.append(f"{child.spec.name} exited with {rc}; not restarted ({why})")
                 elif child.state == "restarting" and now >= child.next_start:
                     child.restarts += 1
@@ -119,10 +118,8 @@ class Supervisor:
             for c in self.children:
                 c.state = "stopped" if c.state != "failed" else c.state
         for proc in procs:
-            try:
+            with contextlib.suppress(ProcessLookupError):
                 proc.send_signal(signal.SIGTERM)
-            except ProcessLookupError:
-                pass
         end = time.monotonic() + grace_s
         for proc in procs:
             try:
