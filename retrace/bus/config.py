@@ -65,7 +65,13 @@ class BusConfig:
 
 
 def build_zenoh_config(bus: BusConfig) -> zenoh.Config:
-    """A ``zenoh.Config`` for ``bus``; a config file is the base, explicit options override it."""
+    """A ``zenoh.Config`` for ``bus``.
+
+    A config file (TLS, authentication, routers) is the base; endpoints from options are added
+    to the file's. Multicast scouting is always off (explicit endpoints only), and a session
+    with no listen endpoint listens on a random *loopback* port, never on every interface.
+    """
+    defaults = zenoh.Config()
     if bus.config_file:
         path = Path(bus.config_file)
         if not path.is_file():
@@ -73,22 +79,31 @@ def build_zenoh_config(bus: BusConfig) -> zenoh.Config:
         cfg = zenoh.Config.from_file(str(path))
     else:
         cfg = zenoh.Config()
-        _put(cfg, "scouting/multicast/enabled", False)
         _put(cfg, "transport/link/tx/lease", bus.lease_ms)
         _put(cfg, "connect/retry", FAST_RETRY)
-        if not bus.listen:
-            # A random loopback port: other peers on this host can be told about it (status
-            # replies carry it), and nothing is opened to the network unless asked for.
-            _put(cfg, "listen/endpoints", ["tcp/127.0.0.1:0"])
-    if not bus.config_file or bus.mode != "peer":
-        _put(cfg, "mode", bus.mode)
-    if bus.listen:
-        _put(cfg, "listen/endpoints", list(bus.listen))
-    if bus.connect:
-        _put(cfg, "connect/endpoints", list(bus.connect))
+    _put(cfg, "scouting/multicast/enabled", False)
+    mode = bus.mode
+    if bus.config_file and bus.mode == "peer":
+        mode = json.loads(cfg.get_json("mode"))  # the file decides unless an option says otherwise
+    _put(cfg, "mode", mode)
+    listen = [*_file_endpoints(cfg, defaults, "listen/endpoints", mode), *bus.listen]
+    connect = [*_file_endpoints(cfg, defaults, "connect/endpoints", mode), *bus.connect]
+    _put(cfg, "listen/endpoints", listen or ["tcp/127.0.0.1:0"])
+    _put(cfg, "connect/endpoints", connect)
     for key, value in bus.extra:
         _put(cfg, key, value)
     return cfg
+
+
+def _file_endpoints(cfg: zenoh.Config, defaults: zenoh.Config, key: str, mode: str) -> list[str]:
+    """Endpoints a config file set under ``key`` (a list or a per-mode map); [] if left default."""
+    value = cfg.get_json(key)
+    if value == defaults.get_json(key):
+        return []
+    parsed = json.loads(value)
+    if isinstance(parsed, dict):
+        parsed = parsed.get(mode, [])
+    return [str(e) for e in parsed or []]
 
 
 def _put(cfg: zenoh.Config, key: str, value: Any) -> None:

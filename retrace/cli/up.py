@@ -9,9 +9,12 @@ from __future__ import annotations
 import argparse
 import socket
 import sys
+import tempfile
 import time
+from pathlib import Path
 
 from retrace.launch.launch_file import LaunchFileError, load_launch_file
+from retrace.launch.security import credentials_of, write_child_config
 from retrace.launch.supervisor import Supervisor, free_loopback_port
 from retrace.runtime.process import ProcessRuntime, add_process_arguments
 
@@ -57,8 +60,15 @@ def main(argv: list[str] | None = None) -> int:
     args.listen = [*args.listen, *spec.listen, f"tcp/127.0.0.1:{port}"]
     args.connect = [*args.connect, *spec.connect]
     args.zenoh_config = args.zenoh_config or spec.zenoh_config
+    child_env: dict[str, str] = {}
+    private_dir = tempfile.TemporaryDirectory(prefix="retrace-up-")
+    credentials = credentials_of(args.zenoh_config) if args.zenoh_config else None
+    if credentials:
+        # An authenticated launcher refuses unauthenticated links, its own children's included:
+        # they get the credentials in a private file, never on the command line.
+        child_env["RETRACE_ZENOH_CONFIG"] = str(write_child_config(Path(private_dir.name), credentials))
     runtime = ProcessRuntime("launcher", args)
-    supervisor = Supervisor(launch, host, f"tcp/127.0.0.1:{port}")
+    supervisor = Supervisor(launch, host, f"tcp/127.0.0.1:{port}", child_env)
     runtime.info["host"] = host
     supervisor.start()
     runtime.state = "supervising"
@@ -72,4 +82,5 @@ def main(argv: list[str] | None = None) -> int:
         runtime.log.info("stopping %d processes", len(supervisor.children))
         supervisor.stop()
         runtime.close()
+        private_dir.cleanup()
     return 0
