@@ -1,0 +1,81 @@
+"""The scripted "person" who drives the teach run in simulation: follows a planned path on the
+ground truth, as a human driver follows the corridor by eye (so the taught path is where the
+plan says, whatever the odometry believes). Pure pursuit on moving parts, heading control on
+turns on the spot. Pure function of the pose and the follower's state.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from retrace.core.ssmr import wrap_angle
+from retrace.demo.route_plan import PlannedPath
+
+
+@dataclasses.dataclass(frozen=True)
+class TeachDriveParams:
+    """How the scripted driver drives: speeds, look-ahead, turn rate and tolerances."""
+
+    speed_mps: float = 0.3
+    turn_rate_radps: float = 0.5
+    lookahead_m: float = 0.35
+    heading_gain: float = 2.5
+    heading_tolerance_rad: float = math.radians(1.0)
+    goal_tolerance_m: float = 0.05
+
+
+@dataclasses.dataclass(frozen=True)
+class FollowerState:
+    """Index of the plan sample the driver has reached; ``done`` at the end of the plan."""
+
+    index: int = 0
+    done: bool = False
+
+
+def teach_command(
+    path: PlannedPath, state: FollowerState, x_m: float, y_m: float, yaw_rad: float,
+    params: TeachDriveParams = TeachDriveParams(),
+) -> tuple[float, float, FollowerState]:
+    """(vx, ω) to command now and the follower's next state."""
+    n = len(path.x_m)
+    i = state.index
+    if state.done or i >= n - 1:
+        return 0.0, 0.0, FollowerState(n - 1, True)
+    if path.turning[i + 1]:
+        # a turn on the spot: rotate to the heading at the end of this turn, standing still
+        j = i + 1
+        while j + 1 < n and path.turning[j + 1]:
+            j += 1
+        error = wrap_angle(float(path.yaw_rad[j]) - yaw_rad)
+        if abs(error) < params.heading_tolerance_rad:
+            return 0.0, 0.0, FollowerState(j, j >= n - 1)
+        omega = float(np.clip(params.heading_gain * error, -params.turn_rate_radps, params.turn_rate_radps))
+        return 0.0, omega, state
+    # moving part: advance the index to the nearest sample ahead (monotone, within this part)
+    end = i + 1
+    while end + 1 < n and not path.turning[end + 1]:
+        end += 1
+    window = slice(i, min(end, i + 100) + 1)
+    d2 = (path.x_m[window] - x_m) ** 2 + (path.y_m[window] - y_m) ** 2
+    i = i + int(np.argmin(d2))
+    if i >= end and float(np.hypot(path.x_m[end] - x_m, path.y_m[end] - y_m)) < params.goal_tolerance_m:
+        return 0.0, 0.0, FollowerState(end, end >= n - 1)
+    # look-ahead point along the path
+    k = i
+    while k < end and math.hypot(path.x_m[k] - x_m, path.y_m[k] - y_m) < params.lookahead_m:
+        k += 1
+    dx, dy = float(path.x_m[k]) - x_m, float(path.y_m[k]) - y_m
+    distance = math.hypot(dx, dy)
+    alpha = wrap_angle(math.atan2(dy, dx) - yaw_rad)
+    speed = params.speed_mps
+    if k == end:  # slow down into the end of a moving part (before a turn or the goal)
+        speed = min(speed, max(0.05, 1.2 * distance))
+        if distance < params.goal_tolerance_m:
+            return 0.0, 0.0, FollowerState(end, end >= n - 1)
+    if abs(alpha) > math.radians(60):  # badly misaligned: turn towards the path first
+        return 0.0, math.copysign(params.turn_rate_radps, alpha), FollowerState(i, False)
+    omega = 2.0 * speed * math.sin(alpha) / max(distance, 1e-3)  # pure pursuit curvature × speed
+    return speed, omega, FollowerState(i, False)

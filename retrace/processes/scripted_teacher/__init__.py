@@ -1,0 +1,1 @@
+"""The scripted teach driver: drives a planned route in simulation, on ground truth."""

@@ -1,0 +1,5 @@
+"""``python -m retrace.processes.scripted_teacher``."""
+
+from retrace.processes.scripted_teacher.process import main
+
+raise SystemExit(main())

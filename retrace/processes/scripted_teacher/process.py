@@ -1,0 +1,80 @@
+"""``retrace teach-drive``: stand-in for the person driving a teach run in simulation.
+
+Follows a planned route (built-in, short, or a TOML plan) on ``sim/ground_truth`` and publishes
+``cmd_vel`` at 50 Hz of the process clock (run with ``--sim-time``), like `retrace teleop` would;
+stops and exits 0 at the end of the plan. Exits 1 if ground truth stops arriving.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import threading
+
+from retrace import messages
+from retrace.bus import keys
+from retrace.demo.route_plan import builtin_route, expand, load_route_plan, short_route
+from retrace.demo.scripted_teach import FollowerState, TeachDriveParams, teach_command
+from retrace.runtime.process import ProcessRuntime, add_process_arguments
+
+RATE_HZ = 50.0
+GROUND_TRUTH_TIMEOUT_S = 1.0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Options of the scripted teach driver."""
+    parser = argparse.ArgumentParser(prog="retrace teach-drive", description=__doc__)
+    parser.add_argument("--route", default="builtin", help="builtin, short, or a route plan TOML file")
+    parser.add_argument("--speed-mps", type=float, default=TeachDriveParams.speed_mps, help="driving speed")
+    add_process_arguments(parser, default_name="teach-drive")
+    return parser
+
+
+def plan_from_name(name: str):
+    """The route plan called ``name`` (builtin, short) or read from a file."""
+    if name == "builtin":
+        return builtin_route()
+    if name == "short":
+        return short_route()
+    return load_route_plan(name)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Drive until the plan is done (exit 0) or ground truth is lost (exit 1)."""
+    args = build_parser().parse_args(argv)
+    runtime = ProcessRuntime("teach_drive", args)
+    path = expand(plan_from_name(args.route))
+    params = dataclasses.replace(TeachDriveParams(), speed_mps=args.speed_mps)
+    latest: list[messages.GroundTruth] = []
+    lock = threading.Lock()
+
+    def on_truth(truth: messages.GroundTruth) -> None:
+        with lock:
+            latest[:] = [truth]
+
+    runtime.bus.subscribe(keys.SIM_GROUND_TRUTH, messages.GroundTruth, on_truth)
+    cmd = runtime.bus.publisher(keys.CMD_VEL, messages.VelocityCommand, command=True)
+    follower = FollowerState()
+    runtime.state = "waiting for ground truth"
+    code, stop_ticks = 0, 0
+    try:
+        for now_ns in runtime.clock.ticks(1.0 / RATE_HZ, runtime.stop_event):
+            with lock:
+                truth = latest[0] if latest else None
+            if truth is None:
+                continue
+            if (now_ns - truth.stamp_ns) / 1e9 > GROUND_TRUTH_TIMEOUT_S:
+                runtime.log.error("ground truth is %.1f s old: stopping", (now_ns - truth.stamp_ns) / 1e9)
+                code = 1
+                break
+            vx, omega, follower = teach_command(path, follower, truth.x_m, truth.y_m, truth.yaw_rad, params)
+            runtime.state = "finished" if follower.done else "driving"
+            runtime.info["plan_index"] = f"{follower.index}/{len(path.x_m) - 1}"
+            cmd.put(messages.VelocityCommand(cmd.next_seq(), now_ns, "base_link", vx, omega, "teach-script"))
+            if follower.done:
+                stop_ticks += 1
+                if stop_ticks >= RATE_HZ // 2:  # half a second of zeros, then leave
+                    break
+    finally:
+        runtime.close()
+    return code
