@@ -32,6 +32,8 @@ class BusConfig:
     config_file: str | None = None
     lease_ms: int = DEFAULT_LEASE_MS
     extra: tuple[tuple[str, Any], ...] = ()
+    #: Local rendezvous endpoint; None: RETRACE_RENDEZVOUS or the default (see bus.session).
+    rendezvous: str | None = None
 
     @classmethod
     def from_env(cls) -> BusConfig:

@@ -312,7 +312,7 @@ def _open_session(config: BusConfig) -> zenoh.Session:
     such as ``retrace status`` always find the local processes. ``RETRACE_RENDEZVOUS=off``
     disables it (then only explicit endpoints are used).
     """
-    rendezvous = os.environ.get("RETRACE_RENDEZVOUS", DEFAULT_RENDEZVOUS)
+    rendezvous = config.rendezvous or os.environ.get("RETRACE_RENDEZVOUS", DEFAULT_RENDEZVOUS)
     if config.config_file or rendezvous in ("", "off"):
         return zenoh.open(build_zenoh_config(config))
     try:

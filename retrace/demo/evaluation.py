@@ -1,0 +1,73 @@
+"""Turn a demo run's recordings into the paper-style report: metrics against ground truth,
+a Figure-4-style plot and a JSON of every number."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+from typing import Any
+
+from retrace.bus import keys
+from retrace.core.metrics.report import RunReport, aggregate, evaluate_run, format_table, to_jsonable
+from retrace.core.metrics.trajectory import Trajectory
+from retrace.demo.figures import figure_4, odometry_in_world
+from retrace.demo.recorded_run import RecordedRun, load_recorded_run
+
+
+@dataclasses.dataclass
+class DemoResult:
+    """Everything the demo prints and writes."""
+
+    report: RunReport
+    summary: dict[str, Any]
+    table: str
+    figure: Path
+    teach: RecordedRun
+    repeat: RecordedRun
+
+
+def keyframe_poses(teach: RecordedRun, keyframe_stamps_ns: list[int]) -> Trajectory | None:
+    """Ground-truth poses of the teach keyframes, interpolated at their odometry stamps."""
+    import numpy as np
+
+    from retrace.core.metrics.trajectory import interpolate_poses
+
+    if not keyframe_stamps_ns:
+        return None
+    gt = teach.trajectory()
+    t = np.array([(s - teach.t0_ns) / 1e9 for s in keyframe_stamps_ns])
+    t = np.clip(t, gt.t_s[0], gt.t_s[-1])
+    keep = np.concatenate(([True], np.diff(t) > 0))
+    x, y, yaw = interpolate_poses(gt, t[keep])
+    return Trajectory(t[keep], x, y, yaw)
+
+
+def evaluate_demo(run_dir: Path, label: str, seed: int, keyframe_stamps_ns: list[int],
+                  finished: bool) -> DemoResult:
+    """Evaluate ``run_dir``'s teach.mcap and repeat.mcap; write figure and return the result."""
+    teach = load_recorded_run(run_dir / "teach.mcap")
+    repeat = load_recorded_run(run_dir / "repeat.mcap")
+    teach_gt = teach.trajectory()
+    repeat_gt = repeat.trajectory()
+    commands = repeat.commands()
+    finished_s = repeat.first_state_time("finished")
+    report = evaluate_run(teach_gt, repeat_gt, commands=commands,
+                          keyframes=keyframe_poses(teach, keyframe_stamps_ns),
+                          finished_s=finished_s, label=label, seed=seed, fault=not finished and finished_s is None)
+    summary = aggregate([report])
+    table = format_table([(label, summary)])
+    odom = None
+    if teach.streams.get(keys.ODOM):
+        odom = odometry_in_world(teach.trajectory(keys.ODOM),
+                                 (float(teach_gt.x_m[0]), float(teach_gt.y_m[0]), float(teach_gt.yaw_rad[0])))
+    figure = figure_4(run_dir / "figure4.png", teach_gt, odom, [(label, repeat_gt, report)], title=label)
+    return DemoResult(report, summary, table, figure, teach, repeat)
+
+
+def write_json(path: Path, result: DemoResult, options: dict[str, Any]) -> None:
+    """Every figure of the table (and the settings) as JSON."""
+    body = {"options": to_jsonable(options), "summary": result.summary,
+            "run": to_jsonable(result.report.scalars()),
+            "recording_problems": {"teach": result.teach.problems, "repeat": result.repeat.problems}}
+    path.write_text(json.dumps(body, indent=2, default=str))

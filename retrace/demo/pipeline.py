@@ -1,0 +1,246 @@
+"""The demo's process pipeline: teach a route in simulation, then repeat it, every part its own
+OS process on a private Zenoh rendezvous and namespace, everything recorded to MCAP.
+
+Teach: simulator, Jackal driver (on the simulator's pty), camera, recorder, planner (teach)
+and the scripted teach driver. Repeat: a fresh simulator (new seed: other slip, other
+appearance), driver, camera, recorder, planner (repeat), control selector and the controllers;
+the chosen one is made active with ``control use``. All run on the simulator's clock.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import math
+import os
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import IO
+
+from retrace import messages
+from retrace.bus import keys
+from retrace.bus.config import BusConfig
+from retrace.bus.session import Bus
+
+
+@dataclasses.dataclass(frozen=True)
+class DemoOptions:
+    """Everything one teach-and-repeat run depends on."""
+
+    terrain: str = "indoor"
+    speed_mps: float = 0.35
+    controller: str = "smc"
+    rate: float = 4.0
+    seed: int = 1
+    route: str = "builtin"
+    run_dir: Path = Path("runs/demo")
+    start_offset_m: float = 0.0
+    start_offset_deg: float = 0.0
+    teach_speed_mps: float = 0.3
+    planner_args: tuple[str, ...] = ()
+    timeout_factor: float = 2.5
+    record_images: bool = True
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+class Phase:
+    """A set of child processes sharing one namespace; all stopped on exit, whatever happens."""
+
+    def __init__(self, name: str, run_dir: Path, env: dict[str, str]) -> None:
+        self.name, self.run_dir, self.env = name, run_dir, env
+        self.children: list[tuple[str, subprocess.Popen[bytes], IO[bytes]]] = []
+        (run_dir / "logs").mkdir(parents=True, exist_ok=True)
+
+    def start(self, label: str, *args: str) -> subprocess.Popen[bytes]:
+        """Start ``retrace ARGS`` with its output in ``logs/<phase>-<label>.log``."""
+        log = (self.run_dir / "logs" / f"{self.name}-{label}.log").open("wb")
+        proc = subprocess.Popen([sys.executable, "-m", "retrace", *args, "--sim-time"], env=self.env,
+                                stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+        self.children.append((label, proc, log))
+        return proc
+
+    def dead(self) -> list[str]:
+        """Labels of children that exited."""
+        return [label for label, proc, _ in self.children if proc.poll() is not None]
+
+    def log_tail(self, label: str, lines: int = 15) -> str:
+        """The end of a child's log, for error messages."""
+        path = self.run_dir / "logs" / f"{self.name}-{label}.log"
+        return "\n".join(path.read_text(errors="replace").splitlines()[-lines:]) if path.exists() else ""
+
+    def stop(self, first: tuple[str, ...] = (), grace_s: float = 10.0) -> None:
+        """SIGTERM the children (``first`` ones first, e.g. the recorder last), then SIGKILL."""
+        order = [c for c in self.children if c[0] in first] + [c for c in self.children if c[0] not in first]
+        for label, proc, _ in order:
+            if proc.poll() is None:
+                proc.send_signal(signal.SIGTERM)
+                if label in first:
+                    with contextlib.suppress(subprocess.TimeoutExpired):
+                        proc.wait(grace_s)
+        end = time.monotonic() + grace_s
+        for _, proc, log in order:
+            try:
+                proc.wait(max(0.1, end - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+            log.close()
+
+
+class Watcher:
+    """The demo's own view of the run: planner state, ground truth, clock (for progress)."""
+
+    def __init__(self, bus: Bus) -> None:
+        self.state: messages.PlannerState | None = None
+        self.truth: messages.GroundTruth | None = None
+        self.reference: messages.Reference | None = None
+        self.changed = threading.Event()
+        bus.subscribe(keys.PLANNER_STATE, messages.PlannerState, self._on_state)
+        bus.subscribe(keys.SIM_GROUND_TRUTH, messages.GroundTruth, self._on_truth)
+        bus.subscribe(keys.PLANNER_REFERENCE, messages.Reference, self._on_reference)
+
+    def _on_state(self, state: messages.PlannerState) -> None:
+        self.state = state
+        self.changed.set()
+
+    def _on_truth(self, truth: messages.GroundTruth) -> None:
+        self.truth = truth
+
+    def _on_reference(self, reference: messages.Reference) -> None:
+        self.reference = reference
+
+
+def _environment(run_dir: Path, robot: str) -> dict[str, str]:
+    return {**os.environ, "RETRACE_RENDEZVOUS": f"tcp/127.0.0.1:{_free_port()}", "RETRACE_ROBOT": robot,
+            "PYTHONUNBUFFERED": "1", "RETRACE_LOG_LEVEL": os.environ.get("RETRACE_LOG_LEVEL", "INFO")}
+
+
+def _wait(predicate: Callable[[], bool], timeout_s: float, phase: Phase, what: str) -> None:
+    end = time.monotonic() + timeout_s
+    while not predicate():
+        dead = phase.dead()
+        if dead:
+            raise RuntimeError(f"{what}: {dead[0]} exited early:\n{phase.log_tail(dead[0])}")
+        if time.monotonic() > end:
+            raise TimeoutError(f"{what}: not within {timeout_s:.0f} s")
+        time.sleep(0.05)
+
+
+def _common_sim(phase: Phase, opts: DemoOptions, seed: int, start: tuple[float, float, float],
+                recording: Path, extra_record: tuple[str, ...] = ()) -> None:
+    link = phase.run_dir / f"{phase.name}-jackal.pty"
+    phase.start("recorder", "record", "-o", str(recording), *extra_record)
+    phase.start("sim", "sim", "--terrain", opts.terrain, "--seed", str(seed), "--rate", str(opts.rate),
+                "--pty-link", str(link), "--start-pose", ",".join(f"{v:.6f}" for v in start))
+    phase.start("driver", "jackal-driver", "--port", str(link))
+    phase.start("camera", "camera", "--source", "sim", "--appearance-seed", str(seed))
+
+
+ProgressFn = Callable[[str], None]
+
+
+def teach(opts: DemoOptions, route_dir: Path, progress: ProgressFn) -> Path:
+    """Run the teach phase; returns the recording of it."""
+    from retrace.processes.scripted_teacher.process import plan_from_name
+
+    plan = plan_from_name(opts.route)
+    robot = f"demo{os.getpid()}t"
+    env = _environment(opts.run_dir, robot)
+    recording = opts.run_dir / "teach.mcap"
+    phase = Phase("teach", opts.run_dir, env)
+    bus = Bus(robot, BusConfig(rendezvous=env["RETRACE_RENDEZVOUS"]))
+    try:
+        watcher = Watcher(bus)
+        _common_sim(phase, opts, opts.seed, (plan.start_x_m, plan.start_y_m, plan.start_yaw_rad), recording)
+        phase.start("planner", "teach", str(route_dir))
+        _wait(lambda: watcher.state is not None and watcher.state.state == "teaching", 60, phase, "teach start")
+        drive = phase.start("teach-drive", "teach-drive", "--route", opts.route,
+                            "--speed-mps", str(opts.teach_speed_mps))
+        budget_s = opts.timeout_factor * plan.length_m / opts.teach_speed_mps / max(opts.rate, 0.5) + 120
+        end = time.monotonic() + budget_s
+        last = 0.0
+        while drive.poll() is None:
+            if time.monotonic() > end:
+                raise TimeoutError(f"teach drive did not finish within {budget_s:.0f} s")
+            others = [d for d in phase.dead() if d != "teach-drive"]
+            if others:
+                raise RuntimeError(f"teach: {others[0]} exited early:\n{phase.log_tail(others[0])}")
+            if time.monotonic() - last > 2.0 and watcher.state is not None:
+                last = time.monotonic()
+                progress(f"teach: {watcher.state.keyframe_count} keyframes")
+            time.sleep(0.05)
+        if drive.returncode != 0:
+            raise RuntimeError(f"teach drive failed:\n{phase.log_tail('teach-drive')}")
+        count = watcher.state.keyframe_count if watcher.state else 0
+        progress(f"teach: done, {count} keyframes")
+    finally:
+        phase.stop(first=("planner",))
+        bus.close()
+    return recording
+
+
+def repeat(opts: DemoOptions, route_dir: Path, progress: ProgressFn) -> tuple[Path, bool]:
+    """Run the repeat phase; returns its recording and whether the planner said finished."""
+    from retrace.processes.scripted_teacher.process import plan_from_name
+
+    plan = plan_from_name(opts.route)
+    robot = f"demo{os.getpid()}r"
+    env = _environment(opts.run_dir, robot)
+    recording = opts.run_dir / "repeat.mcap"
+    phase = Phase("repeat", opts.run_dir, env)
+    yaw = plan.start_yaw_rad + math.radians(opts.start_offset_deg)
+    start = (plan.start_x_m - math.sin(plan.start_yaw_rad) * opts.start_offset_m,
+             plan.start_y_m + math.cos(plan.start_yaw_rad) * opts.start_offset_m, yaw)
+    bus = Bus(robot, BusConfig(rendezvous=env["RETRACE_RENDEZVOUS"]))
+    finished = False
+    try:
+        watcher = Watcher(bus)
+        _common_sim(phase, opts, opts.seed + 1000, start, recording)
+        phase.start("selector", "control-selector")
+        for law in ("smc", "baseline"):
+            phase.start(f"controller-{law}", "controller", "--law", law, "--name", law,
+                        "--max-speed-mps", str(opts.speed_mps))
+        phase.start("planner", "repeat", str(route_dir), "--speed-mps", str(opts.speed_mps), *opts.planner_args)
+        _wait(lambda: _select(env, opts.controller), 60, phase, f"selecting controller {opts.controller}")
+        budget_s = opts.timeout_factor * plan.length_m / opts.speed_mps / max(opts.rate, 0.5) + 120
+        end = time.monotonic() + budget_s
+        last = 0.0
+        while True:
+            state = watcher.state.state if watcher.state else ""
+            if state == "finished":
+                finished = True
+                break
+            if state == "lost" and watcher.state is not None:
+                progress(f"repeat: planner lost ({watcher.state.reason})")
+            if time.monotonic() > end:
+                progress(f"repeat: not finished within {budget_s:.0f} s")
+                break
+            dead = phase.dead()
+            if dead:
+                raise RuntimeError(f"repeat: {dead[0]} exited early:\n{phase.log_tail(dead[0])}")
+            if time.monotonic() - last > 2.0 and watcher.reference is not None:
+                last = time.monotonic()
+                progress(f"repeat: {100 * watcher.reference.progress:.0f} % of the route")
+            time.sleep(0.05)
+        time.sleep(0.5)
+    finally:
+        phase.stop(first=("planner", "controller-smc", "controller-baseline"))
+        bus.close()
+    return recording, finished
+
+
+def _select(env: dict[str, str], controller: str) -> bool:
+    result = subprocess.run([sys.executable, "-m", "retrace", "control", "use", controller], env=env,
+                            capture_output=True, text=True, timeout=30)
+    return result.returncode == 0
