@@ -1,0 +1,5 @@
+"""``python -m retrace.processes.camera``: the camera process."""
+
+from retrace.processes.camera.process import main
+
+raise SystemExit(main())

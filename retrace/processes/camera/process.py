@@ -1,0 +1,102 @@
+"""``retrace camera``: publishes ``camera/image`` at ``--rate-hz`` of the process clock.
+
+Sources: ``sim`` renders the world (``--world``) from the newest ``sim/ground_truth`` as the
+Jackal's camera would see it (75° HFOV, 4× supersampled, area-reduced; ``--appearance-seed``
+changes lighting, noise and passers-by for a repeat run) and stamps each image with the ground
+truth's stamp — run it with ``--sim-time`` so it ticks on the simulator's clock. ``device:N``,
+``video:PATH`` and ``folder:PATH`` read real frames through OpenCV, resized by area to the
+output size. A frame that cannot be produced or encoded is counted and skipped.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from retrace import messages
+from retrace.bus import keys
+from retrace.processes.camera.encoding import FrameError, encode_frame, to_size
+from retrace.processes.camera.sources import CaptureSource, FolderSource, FrameSource, SimSource, parse_source
+from retrace.runtime.process import ProcessRuntime, add_process_arguments
+from retrace.sim.appearance import Appearance
+from retrace.sim.renderer import CameraParams
+from retrace.sim.world import WorldError, load_world
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Command-line options of the camera process."""
+    parser = argparse.ArgumentParser(prog="retrace camera", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--source", default="sim", help="sim, device:N, folder:PATH or video:PATH (default sim)")
+    parser.add_argument("--width", type=int, default=115, help="output width in px (default 115)")
+    parser.add_argument("--height", type=int, default=44, help="output height in px (default 44)")
+    parser.add_argument("--rate-hz", type=float, default=10.0, help="frames per second of the clock (default 10)")
+    parser.add_argument("--encoding", choices=["mono8", "bgr8", "jpeg"], default="mono8")
+    parser.add_argument("--jpeg-quality", type=int, default=90)
+    parser.add_argument("--loop", action="store_true", help="folder/video: start again at the end")
+    sim = parser.add_argument_group("sim source")
+    sim.add_argument("--world", default=None, metavar="FILE", help="world TOML file (default: built-in)")
+    sim.add_argument("--appearance-seed", type=int, default=None,
+                     help="appearance change of this run (lighting, noise, passers-by); default: none")
+    sim.add_argument("--oversample", type=int, default=4, help="supersampling factor (default 4)")
+    sim.add_argument("--projection", choices=["equal-angle", "pinhole"], default="equal-angle")
+    add_process_arguments(parser, default_name="camera")
+    return parser
+
+
+def _make_source(args: argparse.Namespace, runtime: ProcessRuntime) -> FrameSource:
+    kind, arg = parse_source(args.source)
+    if kind == "sim":
+        world = load_world(args.world)
+        camera = CameraParams(width=args.width, height=args.height, oversample=args.oversample,
+                              projection=args.projection, color=args.encoding != "mono8")
+        appearance = (Appearance.none() if args.appearance_seed is None
+                      else Appearance.random(args.appearance_seed, len(world.textures), world.bounds_m))
+        truth = runtime.bus.latest(keys.SIM_GROUND_TRUTH, messages.GroundTruth)
+        return SimSource(world, camera, appearance, truth)
+    if kind == "device":
+        return CaptureSource(int(arg))
+    if kind == "video":
+        return CaptureSource(arg, loop=args.loop)
+    return FolderSource(arg, loop=args.loop)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Publish frames until SIGINT/SIGTERM."""
+    args = build_parser().parse_args(argv)
+    if not (args.rate_hz > 0 and args.width > 0 and args.height > 0):
+        raise SystemExit("retrace camera: --rate-hz, --width and --height must be positive")
+    try:
+        parse_source(args.source)
+    except ValueError as exc:
+        raise SystemExit(f"retrace camera: {exc}") from None
+    runtime = ProcessRuntime("camera", args)
+    try:
+        source = _make_source(args, runtime)
+    except (OSError, WorldError) as exc:
+        runtime.log.error("%s", exc)
+        runtime.close()
+        return 1
+    runtime.info.update({"source": args.source, "size": f"{args.width}x{args.height}", "encoding": args.encoding})
+    image_pub = runtime.bus.publisher(keys.CAMERA_IMAGE, messages.Image)
+    runtime.state = "running"
+    try:
+        for now_ns in runtime.clock.ticks(1.0 / args.rate_hz, runtime.stop_event):
+            grabbed = source.grab(now_ns)
+            if grabbed is None:
+                runtime.counters.add("no_frame")
+                continue
+            frame, stamp_ns = grabbed
+            try:
+                frame = to_size(frame, args.width, args.height)
+                data = encode_frame(frame, args.encoding, args.jpeg_quality)
+                image_pub.put(messages.Image(image_pub.next_seq(), stamp_ns, "camera", args.width, args.height,
+                                             args.encoding, data))
+            except (FrameError, messages.MessageError) as exc:
+                runtime.counters.add("bad_frame")
+                runtime.log.warning("frame dropped: %s", exc)
+                continue
+            runtime.counters.add("frames")
+    finally:
+        source.close()
+        runtime.close()
+    return 0

@@ -1,0 +1,1 @@
+"""Built-in world files of the simulator (TOML data, shipped as package data)."""
