@@ -9,10 +9,15 @@ from pathlib import Path
 from typing import Any
 
 from retrace.bus import keys
+from retrace.core.metrics.config import MetricsConfig
 from retrace.core.metrics.report import RunReport, aggregate, evaluate_run, format_table, to_jsonable
 from retrace.core.metrics.trajectory import Trajectory
 from retrace.demo.figures import figure_4, odometry_in_world
 from retrace.demo.recorded_run import RecordedRun, load_recorded_run
+
+#: Runs start at the route's start, and the built-in route passes over its start again at the
+#: end: anchor the first projection at arc length 0 instead of a global search.
+DEMO_METRICS = MetricsConfig(initial_arc_length_m=0.0)
 
 
 @dataclasses.dataclass
@@ -43,25 +48,25 @@ def keyframe_poses(teach: RecordedRun, keyframe_stamps_ns: list[int]) -> Traject
     return Trajectory(t[keep], x, y, yaw)
 
 
-def evaluate_demo(run_dir: Path, label: str, seed: int, keyframe_stamps_ns: list[int],
-                  finished: bool) -> DemoResult:
-    """Evaluate ``run_dir``'s teach.mcap and repeat.mcap; write figure and return the result."""
-    teach = load_recorded_run(run_dir / "teach.mcap")
-    repeat = load_recorded_run(run_dir / "repeat.mcap")
+def evaluate_demo(teach_mcap: Path, repeat_mcap: Path, figure_path: Path, label: str, seed: int,
+                  keyframe_stamps_ns: list[int]) -> DemoResult:
+    """Evaluate a repeat recording against its teach recording; write the figure; the result."""
+    teach = load_recorded_run(teach_mcap)
+    repeat = load_recorded_run(repeat_mcap)
     teach_gt = teach.trajectory()
     repeat_gt = repeat.trajectory()
     commands = repeat.commands()
     finished_s = repeat.first_state_time("finished")
     report = evaluate_run(teach_gt, repeat_gt, commands=commands,
                           keyframes=keyframe_poses(teach, keyframe_stamps_ns),
-                          finished_s=finished_s, label=label, seed=seed, fault=not finished and finished_s is None)
+                          finished_s=finished_s, label=label, seed=seed, config=DEMO_METRICS)
     summary = aggregate([report])
     table = format_table([(label, summary)])
     odom = None
     if teach.streams.get(keys.ODOM):
         odom = odometry_in_world(teach.trajectory(keys.ODOM),
                                  (float(teach_gt.x_m[0]), float(teach_gt.y_m[0]), float(teach_gt.yaw_rad[0])))
-    figure = figure_4(run_dir / "figure4.png", teach_gt, odom, [(label, repeat_gt, report)], title=label)
+    figure = figure_4(figure_path, teach_gt, odom, [(label, repeat_gt, report)], title=label)
     return DemoResult(report, summary, table, figure, teach, repeat)
 
 

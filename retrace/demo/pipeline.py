@@ -44,6 +44,7 @@ class DemoOptions:
     start_offset_deg: float = 0.0
     teach_speed_mps: float = 0.3
     planner_args: tuple[str, ...] = ()
+    teach_args: tuple[str, ...] = ()
     timeout_factor: float = 2.5
     record_images: bool = True
 
@@ -151,7 +152,7 @@ ProgressFn = Callable[[str], None]
 
 
 def teach(opts: DemoOptions, route_dir: Path, progress: ProgressFn) -> Path:
-    """Run the teach phase; returns the recording of it."""
+    """Run the teach phase into ``route_dir``; returns the recording of it (teach.mcap)."""
     from retrace.processes.scripted_teacher.process import plan_from_name
 
     plan = plan_from_name(opts.route)
@@ -163,7 +164,7 @@ def teach(opts: DemoOptions, route_dir: Path, progress: ProgressFn) -> Path:
     try:
         watcher = Watcher(bus)
         _common_sim(phase, opts, opts.seed, (plan.start_x_m, plan.start_y_m, plan.start_yaw_rad), recording)
-        phase.start("planner", "teach", str(route_dir))
+        phase.start("planner", "teach", str(route_dir), *opts.teach_args)
         _wait(lambda: watcher.state is not None and watcher.state.state == "teaching", 60, phase, "teach start")
         drive = phase.start("teach-drive", "teach-drive", "--route", opts.route,
                             "--speed-mps", str(opts.teach_speed_mps))
@@ -190,15 +191,15 @@ def teach(opts: DemoOptions, route_dir: Path, progress: ProgressFn) -> Path:
     return recording
 
 
-def repeat(opts: DemoOptions, route_dir: Path, progress: ProgressFn) -> tuple[Path, bool]:
-    """Run the repeat phase; returns its recording and whether the planner said finished."""
+def repeat(opts: DemoOptions, route_dir: Path, progress: ProgressFn, name: str = "repeat") -> tuple[Path, bool]:
+    """Run the repeat phase; returns its recording (<name>.mcap) and whether the planner finished."""
     from retrace.processes.scripted_teacher.process import plan_from_name
 
     plan = plan_from_name(opts.route)
     robot = f"demo{os.getpid()}r"
     env = _environment(opts.run_dir, robot)
-    recording = opts.run_dir / "repeat.mcap"
-    phase = Phase("repeat", opts.run_dir, env)
+    recording = opts.run_dir / f"{name}.mcap"
+    phase = Phase(name, opts.run_dir, env)
     yaw = plan.start_yaw_rad + math.radians(opts.start_offset_deg)
     start = (plan.start_x_m - math.sin(plan.start_yaw_rad) * opts.start_offset_m,
              plan.start_y_m + math.cos(plan.start_yaw_rad) * opts.start_offset_m, yaw)

@@ -115,11 +115,11 @@ def builtin_route() -> RoutePlan:
 
 
 def short_route() -> RoutePlan:
-    """A short route for end-to-end tests (about 6 m, one corner and one turn on the spot)."""
+    """A short route for end-to-end tests (5.3 m: straights, a curve and turns on the spot)."""
     s, a, t = "straight", "arc", "turn"
     return RoutePlan(2.0, 1.5, 0.0, (
         Segment(s, length_m=2.5), Segment(t, angle_deg=-45), Segment(t, angle_deg=45),
-        Segment(s, length_m=2.0), Segment(a, radius_m=1.0, angle_deg=45), Segment(s, length_m=0.7),
+        Segment(s, length_m=1.5), Segment(a, radius_m=1.5, angle_deg=30), Segment(s, length_m=0.5),
     ))
 
 

@@ -1,0 +1,44 @@
+"""``retrace eval``: the paper's evaluation as a sweep — SMC and baseline × 0.35 and 0.6 m/s ×
+indoor and wet grass × seeds, and the planner sensitivity analysis — through the full process
+pipeline; prints one table, writes figures per run and a JSON of everything.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from retrace.demo.sweep import paper_cases, run_sweep, write_results
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Options of ``retrace eval``."""
+    parser = argparse.ArgumentParser(prog="retrace eval", description=__doc__)
+    parser.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3], help="seeds (default 1 2 3)")
+    parser.add_argument("--rate", type=float, default=4.0, help="simulation speed × real time (default 4)")
+    parser.add_argument("--route", default="builtin", help="builtin, short, or a route plan TOML")
+    parser.add_argument("--no-sensitivity", action="store_true", help="skip the sensitivity analysis")
+    parser.add_argument("--out", default=None, help="output folder (default runs/eval-<time>)")
+    parser.add_argument("--json", default=None, metavar="PATH", help="JSON path (default OUT/eval.json)")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the sweep and print its table."""
+    args = build_parser().parse_args(argv)
+    out = Path(args.out or f"runs/eval-{time.strftime('%Y%m%d-%H%M%S')}")
+    t0 = time.monotonic()
+
+    def progress(line: str) -> None:
+        print(f"[{time.monotonic() - t0:7.1f} s] {line}", file=sys.stderr, flush=True)
+
+    cases = paper_cases(args.seeds, sensitivity=not args.no_sensitivity)
+    progress(f"{len(cases)} runs into {out}")
+    results = run_sweep(cases, out, args.rate, args.route, progress)
+    print(results["table"])
+    json_path = Path(args.json) if args.json else out / "eval.json"
+    write_results(json_path, results)
+    print(f"\njson: {json_path}")
+    return 0

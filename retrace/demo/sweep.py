@@ -1,0 +1,107 @@
+"""`retrace eval`: the paper's experiments as a sweep over controller × commanded speed ×
+terrain × seed, plus the planner sensitivity analysis (Section V: K_p, K_θ = 0.005, K_s = 2,
+τs = 0.2 m, τθ = 10°), each run through the full process pipeline of the demo. A route is
+taught once per (terrain, seed, teach parameters) and repeated by every case that shares it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from retrace.core.metrics.report import RunReport, aggregate, format_table, to_jsonable
+from retrace.demo.evaluation import evaluate_demo
+from retrace.demo.pipeline import DemoOptions, repeat, teach
+
+
+@dataclasses.dataclass(frozen=True)
+class EvalCase:
+    """One repeat run of the sweep."""
+
+    group: str
+    controller: str
+    speed_mps: float
+    terrain: str
+    seed: int
+    planner_args: tuple[str, ...] = ()
+    teach_args: tuple[str, ...] = ()
+
+    @property
+    def label(self) -> str:
+        """Row label of the table (the case without its seed)."""
+        return f"{self.group}: {self.controller} {self.terrain} {self.speed_mps} m/s"
+
+    @property
+    def slug(self) -> str:
+        """A folder-safe name of the case, seed included."""
+        base = "-".join([self.group, self.controller, self.terrain, f"{self.speed_mps:g}", f"s{self.seed}"])
+        return base.replace(" ", "_").replace("=", "").replace(",", "")
+
+
+#: Sensitivity variants: (name, planner overrides, teach overrides) — one changed at a time.
+SENSITIVITY: tuple[tuple[str, tuple[str, ...], tuple[str, ...]], ...] = (
+    ("K_p=0.005", ("--set", "k_p=0.005"), ()),
+    ("K_theta=0.005", ("--set", "k_theta=0.005"), ()),
+    ("K_s=2", ("--set", "k_s=2"), ()),
+    ("tau_s=0.2", (), ("--set", "tau_s_m=0.2")),
+    ("tau_theta=10", (), ("--set", "tau_theta_deg=10")),
+)
+
+
+def paper_cases(seeds: list[int], sensitivity: bool = True) -> list[EvalCase]:
+    """SMC and baseline × 0.35, 0.6 m/s × indoor, wet grass × seeds; then the sensitivity runs."""
+    cases = [EvalCase("main", c, v, t, s) for t in ("indoor", "wet-grass") for v in (0.35, 0.6)
+             for c in ("smc", "baseline") for s in seeds]
+    if sensitivity:
+        cases += [EvalCase(f"sensitivity {name}", "smc", 0.35, "indoor", s, p, te)
+                  for name, p, te in SENSITIVITY for s in seeds]
+    return cases
+
+
+def run_sweep(cases: list[EvalCase], out_dir: Path, rate: float, route: str,
+              progress: Callable[[str], None]) -> dict[str, Any]:
+    """Run every case; return the JSON-able results with one aggregate per table row."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    taught: dict[tuple[str, int, tuple[str, ...]], tuple[Path, list[int]]] = {}
+    reports: dict[str, list[RunReport]] = {}
+    runs: list[dict[str, Any]] = []
+    from retrace.route.store import read_route
+
+    for i, case in enumerate(cases):
+        key = (case.terrain, case.seed, case.teach_args)
+        teach_dir = out_dir / "teach" / f"{case.terrain}-s{case.seed}-{len(taught)}"
+        opts = DemoOptions(terrain=case.terrain, speed_mps=case.speed_mps, controller=case.controller, rate=rate,
+                           seed=case.seed, route=route, run_dir=teach_dir, planner_args=case.planner_args,
+                           teach_args=case.teach_args)
+        if key not in taught:
+            progress(f"[{i + 1}/{len(cases)}] teaching {case.terrain} seed {case.seed} {' '.join(case.teach_args)}")
+            teach_dir.mkdir(parents=True, exist_ok=True)
+            teach(opts, teach_dir / "route", progress)
+            taught[key] = (teach_dir, [k.stamp_ns for k in read_route(teach_dir / "route").keyframes])
+        teach_dir, stamps = taught[key]
+        case_dir = out_dir / case.slug
+        case_dir.mkdir(parents=True, exist_ok=True)
+        opts = dataclasses.replace(opts, run_dir=case_dir)
+        progress(f"[{i + 1}/{len(cases)}] repeating {case.label} seed {case.seed}")
+        entry: dict[str, Any] = {"case": dataclasses.asdict(case), "label": case.label}
+        try:
+            recording, finished = repeat(opts, teach_dir / "route", progress)
+            result = evaluate_demo(teach_dir / "teach.mcap", recording, case_dir / "figure4.png",
+                                   case.label, case.seed, stamps)
+            reports.setdefault(case.label, []).append(result.report)
+            entry.update(finished=finished, succeeded=result.report.succeeded,
+                         scalars=to_jsonable(result.report.scalars()))
+        except Exception as exc:  # a crashed run is a result (a failure), not the end of the sweep
+            progress(f"    run failed: {exc}")
+            entry.update(finished=False, succeeded=False, error=str(exc))
+        runs.append(entry)
+    rows = [(label, aggregate(rs)) for label, rs in reports.items()]
+    return {"rows": rows, "runs": runs, "table": format_table(rows) if rows else "(no completed runs)"}
+
+
+def write_results(path: Path, results: dict[str, Any]) -> None:
+    """The whole sweep as JSON."""
+    path.write_text(json.dumps(to_jsonable(results), indent=2, default=str))
