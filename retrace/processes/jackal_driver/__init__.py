@@ -1,0 +1,1 @@
+"""The Jackal base driver: velocity commands to the MCU over rosserial, odometry and status back."""

@@ -1,0 +1,70 @@
+"""``retrace mcu-emulator``: an emulated Jackal MCU (rosserial client) on a fresh pty.
+
+Prints the pty's path and, with ``--link``, symlinks it there, so that ``retrace jackal-driver
+--port LINK`` finds it. The wheels follow the commands with a first-order lag (``--tau-s``). Its
+counters (frames, handshakes, drive frames) show in ``retrace status``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+from retrace.jackal.emulator import EmulatorConfig, McuEmulator
+from retrace.jackal.wheel_model import FirstOrderWheels
+from retrace.runtime.process import ProcessRuntime, add_process_arguments
+
+KIND = "mcu_emulator"
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Command-line options of the emulator."""
+    parser = argparse.ArgumentParser(prog="retrace mcu-emulator", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    defaults = EmulatorConfig()
+    parser.add_argument("--link", default=None, help="create a symlink to the pty here (e.g. /tmp/jackal)")
+    parser.add_argument("--feedback-id", type=int, default=defaults.feedback_id)
+    parser.add_argument("--status-id", type=int, default=defaults.status_id)
+    parser.add_argument("--cmd-drive-id", type=int, default=defaults.cmd_drive_id)
+    parser.add_argument("--wifi-id", type=int, default=defaults.wifi_id)
+    parser.add_argument("--feedback-rate-hz", type=float, default=defaults.feedback_rate_hz)
+    parser.add_argument("--status-rate-hz", type=float, default=defaults.status_rate_hz)
+    parser.add_argument("--command-timeout-s", type=float, default=defaults.command_timeout_s,
+                        help="the emulated MCU's own command timeout (s)")
+    parser.add_argument("--tau-s", type=float, default=0.05, help="wheel speed time constant (s)")
+    parser.add_argument("--md5-mismatch", action="append", default=[], metavar="TOPIC",
+                        help="announce TOPIC with a wrong md5 (repeatable; the driver must refuse)")
+    parser.add_argument("--estop", action="store_true", help="start with the external stop asserted")
+    add_process_arguments(parser, default_name=KIND)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the emulator until SIGINT/SIGTERM."""
+    args = build_parser().parse_args(argv)
+    runtime = ProcessRuntime(KIND, args)
+    config = EmulatorConfig(
+        feedback_id=args.feedback_id, status_id=args.status_id, cmd_drive_id=args.cmd_drive_id,
+        wifi_id=args.wifi_id, feedback_rate_hz=args.feedback_rate_hz, status_rate_hz=args.status_rate_hz,
+        command_timeout_s=args.command_timeout_s,
+    )
+    emulator = McuEmulator(FirstOrderWheels(tau_s=args.tau_s), config)
+    emulator.faults.md5_mismatch = set(args.md5_mismatch)
+    emulator.faults.estop = args.estop
+    path = emulator.open(args.link)
+    print(f"pty: {path}" + (f" (link {args.link})" if args.link else ""), flush=True)
+    runtime.info.update(pty=path, link=args.link or "")
+    emulator.run_in_thread(time.monotonic)
+    runtime.state = "running"
+    reported: dict[str, int] = {}
+    try:
+        while not runtime.wait(0.5):
+            for name, value in emulator.counts_snapshot().items():
+                if value != reported.get(name, 0):
+                    runtime.counters.add(name, value - reported.get(name, 0))
+                    reported[name] = value
+            runtime.info["configured"] = str(emulator.configured)
+    finally:
+        emulator.stop()
+        runtime.close()
+    return 0

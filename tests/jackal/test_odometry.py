@@ -1,0 +1,107 @@
+"""Odometry from measured_travel: a straight run and a turn on the spot integrate to the expected
+pose (wheels driven by the emulator's first-order wheel model, sampled at 50 Hz like Feedback);
+an arc matches the circle; encoder jumps and NaN are rejected (jackal-rosserial.md §7.2)."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from retrace.jackal.kinematics import EFFECTIVE_SEPARATION_M, WHEEL_RADIUS_M, wheel_speeds_from_twist
+from retrace.jackal.odometry import WheelOdometer
+from retrace.jackal.wheel_model import FirstOrderWheels
+
+
+def drive(odometer: WheelOdometer, wheels: FirstOrderWheels, vx: float, omega: float, duration_s: float,
+          t0_s: float = 0.0, rate_hz: float = 50.0) -> float:
+    """Command (vx, ω) for ``duration_s`` then zero until stopped, feeding the odometer at 50 Hz."""
+    wheels.set_targets(*wheel_speeds_from_twist(vx, omega))
+    t = t0_s
+    steps = int(duration_s * rate_hz)
+    for i in range(steps + int(rate_hz)):  # plus 1 s to come to rest
+        if i == steps:
+            wheels.read(t)
+            wheels.set_targets(0.0, 0.0)
+        r = wheels.read(t)
+        odometer.update(r.left_travel_rad, r.right_travel_rad, r.left_velocity_radps, r.right_velocity_radps)
+        t += 1.0 / rate_hz
+    return t
+
+
+def test_straight_run_integrates_to_the_distance_travelled() -> None:
+    odo, wheels = WheelOdometer(), FirstOrderWheels(tau_s=0.05)
+    drive(odo, wheels, 0.5, 0.0, 4.0)
+    est = odo.estimate()
+    # distance = travel × r; with the lag the wheels cover v·T exactly (the lag's area is returned
+    # when they stop), so the pose is 2 m ahead, on the line
+    assert est.x_m == pytest.approx(wheels.left_travel_rad * WHEEL_RADIUS_M, rel=1e-9)
+    assert est.x_m == pytest.approx(2.0, abs=2e-3)
+    assert est.y_m == pytest.approx(0.0, abs=1e-12) and est.yaw_rad == pytest.approx(0.0, abs=1e-12)
+    assert est.vx_mps == pytest.approx(0.0, abs=1e-3)
+
+
+def test_turn_on_the_spot_integrates_to_the_expected_heading() -> None:
+    odo, wheels = WheelOdometer(), FirstOrderWheels(tau_s=0.05)
+    omega = 1.0
+    drive(odo, wheels, 0.0, omega, math.pi / 2 / omega)  # a quarter turn
+    est = odo.estimate()
+    expected_yaw = (wheels.right_travel_rad - wheels.left_travel_rad) * WHEEL_RADIUS_M / EFFECTIVE_SEPARATION_M
+    assert est.yaw_rad == pytest.approx(expected_yaw, abs=1e-9)
+    assert est.yaw_rad == pytest.approx(math.pi / 2, abs=0.03)
+    assert math.hypot(est.x_m, est.y_m) < 1e-9  # on the spot
+
+
+def test_arc_follows_the_circle() -> None:
+    odo = WheelOdometer()
+    left, right = wheel_speeds_from_twist(0.5, 0.5)
+    # constant wheel speeds from the start (no lag), sampled at 50 Hz for π seconds: a half circle
+    t, dt = 0.0, 0.02
+    travel_l = travel_r = 0.0
+    for _ in range(int(math.pi / dt) + 1):
+        odo.update(travel_l, travel_r, left, right)
+        travel_l += left * dt
+        travel_r += right * dt
+        t += dt
+    est = odo.estimate()
+    theta = odo.yaw_rad
+    radius = 0.5 / 0.5
+    assert est.x_m == pytest.approx(radius * math.sin(theta), abs=1e-9)
+    assert est.y_m == pytest.approx(radius * (1 - math.cos(theta)), abs=1e-9)
+    assert est.vx_mps == pytest.approx(0.5) and est.omega_radps == pytest.approx(0.5)
+
+
+def test_offset_is_latched_and_jumps_are_dropped() -> None:
+    odo = WheelOdometer()
+    odo.update(1000.0, -50.0, 0.0, 0.0)  # MCU counters start anywhere
+    assert odo.estimate().left_travel_m == 0.0
+    odo.update(1000.5, -49.5, 0.0, 0.0)
+    assert odo.x_m == pytest.approx(0.5 * WHEEL_RADIUS_M)
+    odo.update(1000.5 + 40.0, -49.0, 0.0, 0.0)  # left jumps, right moves 0.5 rad
+    assert odo.jumps == 1
+    assert odo.position_rad == pytest.approx([0.5, 1.0])
+    odo.update(1040.5 + 0.5, -48.5, 0.0, 0.0)  # after the jump, motion counts again
+    assert odo.position_rad == pytest.approx([1.0, 1.5])
+
+
+def test_float32_rollover_like_jump_and_nan_are_rejected() -> None:
+    odo = WheelOdometer()
+    odo.update(0.0, 0.0, 0.0, 0.0)
+    odo.update(3.0e38, -3.0e38, 0.0, 0.0)
+    assert odo.jumps == 2 and odo.x_m == 0.0 and odo.yaw_rad == 0.0
+    odo.update(math.nan, 0.0, 0.0, 0.0)
+    odo.update(0.0, 0.0, math.inf, 0.0)
+    assert odo.rejected_samples == 2
+    assert all(math.isfinite(v) for v in (odo.x_m, odo.y_m, odo.yaw_rad))
+
+
+def test_relatch_keeps_the_pose_across_an_mcu_reset() -> None:
+    odo = WheelOdometer()
+    odo.update(0.0, 0.0, 0.0, 0.0)
+    odo.update(0.8, 0.8, 0.0, 0.0)
+    x = odo.x_m
+    odo.relatch()  # new session: the MCU restarted its counters at 0.1
+    odo.update(0.1, 0.1, 0.0, 0.0)
+    assert odo.x_m == x
+    odo.update(0.3, 0.3, 0.0, 0.0)
+    assert odo.x_m == pytest.approx(x + 0.2 * WHEEL_RADIUS_M)
