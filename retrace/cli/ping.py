@@ -55,7 +55,12 @@ def measure(bus, count: int, interval_s: float, size: int, timeout_s: float = 5.
             sent_at[seq] = stamp
         pub.put(messages.Ping(seq, stamp, "", padding))
         time.sleep(interval_s)
-    time.sleep(0.3)
+    end = time.monotonic() + timeout_s  # wait for the stragglers (a loaded machine delays some)
+    while time.monotonic() < end:
+        with lock:
+            if not sent_at:
+                break
+        time.sleep(0.01)
     with lock:
         received = len(rtt_ms)
     return {
