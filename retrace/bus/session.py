@@ -226,7 +226,7 @@ class Bus:
 
         def on_query(query: zenoh.Query) -> None:
             with query:
-                params = {k: v for k, v in query.parameters.items()} if query.parameters else {}
+                params = dict(query.parameters) if query.parameters is not None else {}
                 payload = query.payload.to_bytes() if query.payload is not None else None
                 try:
                     reply = handler(params, payload)

@@ -131,3 +131,19 @@ def test_latest_subscription_keeps_only_newest(bus) -> None:
         assert latest.take() is None
     finally:
         other.close()
+
+
+def test_request_reply_with_selector_parameters(bus) -> None:
+    key = bus.keys.singleton_service("echo", "params")
+
+    def handler(params: dict[str, str], payload: bytes | None) -> messages.ServiceReply:
+        return messages.ServiceReply(0, time.time_ns(), "", True, "seen", dict(params))
+
+    bus.serve(key, handler)
+    other = Bus(bus.keys.robot)
+    try:
+        assert wait_for(lambda: bool(other.request(key, messages.ServiceReply)), 10)
+        replies = other.request(key, messages.ServiceReply, parameters={"name": "smc", "k1": "16.5"})
+        assert [r.values for r in replies] == [{"name": "smc", "k1": "16.5"}]
+    finally:
+        other.close()

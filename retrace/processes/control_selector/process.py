@@ -1,0 +1,213 @@
+"""The controller mux: forwards exactly one live controller's ``cmd_vel/<name>`` to ``cmd_vel``.
+
+Selection is request/reply on ``@srv/control/select`` (``name=NAME``; ``none`` stops; no
+parameter: read the active one and the live ones); a controller without a liveliness token, or
+one alive but not publishing, is refused with the reason. One lock covers the active name and
+forwarding, so a switch is atomic at the single consumer (zenoh-mcap.md §7.3).
+
+Safety chain (§7.4): when the active controller's token disappears (killed) or its stream goes
+silent for ``--input-timeout-s``, the mux switches to the first live, publishing ``--fallback``,
+or to none, and then sends an explicit zero on ``cmd_vel`` at once; the driver's own watchdog is
+the last line. ``control/active`` is published on every change and once a second.
+"""
+
+from __future__ import annotations
+
+import argparse
+import threading
+import time
+
+from retrace import messages
+from retrace.bus import keys
+from retrace.bus.keys import parse_liveliness
+from retrace.processes.controller.requests import request_params
+from retrace.runtime.process import ProcessRuntime, add_process_arguments
+
+KIND = "control_selector"
+#: A candidate that has not published for this long is "alive but silent" and not selectable.
+SELECTABLE_SILENCE_S = 0.5
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Command-line options of the control selector."""
+    parser = argparse.ArgumentParser(prog="retrace control-selector", description=__doc__)
+    parser.add_argument("--fallback", action="append", default=[], metavar="NAME",
+                        help="standby controller to fail over to, in order of preference (repeatable)")
+    parser.add_argument("--initial", default="", metavar="NAME",
+                        help="select this controller as soon as it is alive and publishing")
+    parser.add_argument("--input-timeout-s", type=float, default=0.1,
+                        help="the active controller silent this long counts as lost (default 0.1 s)")
+    add_process_arguments(parser, default_name="control_selector")
+    return parser
+
+
+class Selector:
+    """Active controller, live controllers, last command times; the forwarding and switching rules."""
+
+    def __init__(self, runtime: ProcessRuntime, fallback: list[str], input_timeout_s: float,
+                 initial: str = "") -> None:
+        self.runtime, self.log = runtime, runtime.log
+        self.fallback, self.timeout_s, self.initial = fallback, input_timeout_s, initial
+        self.lock = threading.Lock()
+        self.active: str | None = None
+        self.alive: dict[str, set[str]] = {}
+        self.last_rx: dict[str, float] = {}  # monotonic time of each candidate's last command
+        self.last_cmd: dict[str, messages.VelocityCommand] = {}
+        self.active_since = 0.0
+        bus = runtime.bus
+        self.out = bus.publisher(keys.CMD_VEL, messages.VelocityCommand, command=True)
+        self.active_pub = bus.publisher(keys.CONTROL_ACTIVE, messages.ActiveController)
+        self.reason = "start"
+        self.closing = False  # set before the session closes: callbacks then publish nothing
+
+    # ------------------------------------------------------------------ bus callbacks
+    def on_command(self, message: messages.VelocityCommand, key: str) -> None:
+        name = key.rsplit("/", 1)[-1]
+        with self.lock:
+            self.last_rx[name] = time.monotonic()
+            self.last_cmd[name] = message
+            if name == self.active:
+                self._forward(name, message)
+
+    def _forward(self, name: str, message: messages.VelocityCommand) -> None:
+        if self.closing:
+            return
+        self.out.put(messages.VelocityCommand(self.out.next_seq(), message.stamp_ns, message.frame_id,
+                                              message.vx_mps, message.omega_radps, name))
+        self.runtime.counters.add("forwarded")
+
+    def on_liveliness(self, key: str, alive: bool) -> None:
+        parsed = parse_liveliness(key)
+        if parsed is None:
+            return
+        _, _, name, instance = parsed
+        with self.lock:
+            instances = self.alive.setdefault(name, set())
+            (instances.add if alive else instances.discard)(instance)
+            if not instances and name == self.active:
+                self._switch(self._fallback_for(name), f"{name} lost (liveliness)")
+
+    def on_select(self, params: dict[str, str], payload: bytes | None) -> messages.ServiceReply:
+        """``name=NAME`` selects (``none`` stops); without it, reports the active and live ones."""
+        try:
+            want = request_params(params, payload).get("name")
+        except ValueError as exc:
+            return messages.ServiceReply(0, time.time_ns(), "", False, str(exc))
+        with self.lock:
+            live = self._live()
+            values = {"alive": ",".join(live)}
+            if want is None:
+                values["active"] = self.active or ""
+                return messages.ServiceReply(0, time.time_ns(), "", True, "current selection", values)
+            problem = self._selectable_problem(want)
+            if problem is None:
+                self._switch(None if want == "none" else want, "request")
+            values["active"] = self.active or ""
+        if problem is not None:
+            self.runtime.counters.add("select_refused")
+            self.log.warning("select %r refused: %s", want, problem)
+            return messages.ServiceReply(0, time.time_ns(), "", False, problem, values)
+        return messages.ServiceReply(0, time.time_ns(), "", True, f"active: {want}", values)
+
+    # ------------------------------------------------------------------ rules (caller holds the lock)
+    def _live(self) -> list[str]:
+        return sorted(name for name, ids in self.alive.items() if ids)
+
+    def _fresh(self, name: str, within_s: float) -> bool:
+        return time.monotonic() - self.last_rx.get(name, -1e9) <= within_s
+
+    def _selectable_problem(self, name: str) -> str | None:
+        if name == "none":
+            return None
+        try:
+            keys.check_chunk(name)
+        except ValueError as exc:
+            return str(exc)
+        if name not in self._live():
+            return f"controller {name!r} is not alive (alive: {', '.join(self._live()) or 'none'})"
+        if not self._fresh(name, SELECTABLE_SILENCE_S):
+            return f"controller {name!r} is alive but has not published for {SELECTABLE_SILENCE_S} s"
+        return None
+
+    def _fallback_for(self, lost: str) -> str | None:
+        for name in self.fallback:
+            if name != lost and name in self._live() and self._fresh(name, self.timeout_s):
+                return name
+        return None
+
+    def _switch(self, name: str | None, reason: str) -> None:
+        previous, self.active, self.reason = self.active, name, reason
+        self.active_since = time.monotonic()
+        if name is None:  # explicit zero first; the driver's watchdog is the last line
+            self._send_zero()
+        elif name != previous and self._fresh(name, self.timeout_s) and name in self.last_cmd:
+            # the switch shows at cmd_vel at once: the new one's latest command, computed while it
+            # tracked the applied command (bumpless), instead of waiting for its next tick
+            self._forward(name, self.last_cmd[name])
+        self.log.info("active controller: %s (%s; was %s)", name or "none", reason, previous or "none")
+        self.runtime.counters.add("switches")
+        self.runtime.info["active"] = name or ""
+        self._publish_active()
+
+    def _send_zero(self) -> None:
+        if self.closing:
+            return
+        self.out.put(messages.VelocityCommand(self.out.next_seq(), self.runtime.now_ns(), "base_link",
+                                              0.0, 0.0, "control_selector"))
+        self.runtime.counters.add("explicit_zero")
+
+    def _publish_active(self) -> None:
+        if self.closing:
+            return
+        self.active_pub.put(messages.ActiveController(self.active_pub.next_seq(), self.runtime.now_ns(), "",
+                                                      self.active or "", self.reason))
+
+    # ------------------------------------------------------------------ periodic checks
+    def check(self) -> None:
+        """Input timeout of the active stream; initial selection; nothing else."""
+        with self.lock:
+            if self.active is not None:
+                since = max(self.last_rx.get(self.active, -1e9), self.active_since)
+                silent_s = time.monotonic() - since
+                if silent_s > self.timeout_s:
+                    lost = self.active
+                    self._switch(self._fallback_for(lost), f"{lost} silent for {silent_s * 1e3:.0f} ms")
+            elif self.initial and self._selectable_problem(self.initial) is None:
+                self._switch(self.initial, "initial")
+                self.initial = ""
+
+    def heartbeat(self) -> None:
+        """``control/active`` for late joiners."""
+        with self.lock:
+            self._publish_active()
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the mux until SIGINT/SIGTERM."""
+    args = build_parser().parse_args(argv)
+    if not 0 < args.input_timeout_s <= 5:
+        build_parser().error("--input-timeout-s must be in (0, 5]")
+    runtime = ProcessRuntime(KIND, args)
+    selector: Selector | None = None
+    try:
+        for name in [*args.fallback, *([args.initial] if args.initial else [])]:
+            keys.check_chunk(name)
+        selector = Selector(runtime, args.fallback, args.input_timeout_s, args.initial)
+        bus = runtime.bus
+        bus.subscribe(f"{keys.CMD_VEL}/*", messages.VelocityCommand, selector.on_command, with_key=True)
+        bus.watch_liveliness(runtime.keys.liveliness_pattern("controller", "*"), selector.on_liveliness)
+        bus.serve(runtime.keys.singleton_service("control", "select"), selector.on_select)
+        runtime.info["fallback"] = ",".join(args.fallback)
+        runtime.state = "running"
+        next_heartbeat = time.monotonic()
+        while not runtime.wait(0.005):  # 5 ms polling of the input timeout (wall clock, like the driver)
+            selector.check()
+            if time.monotonic() >= next_heartbeat:
+                selector.heartbeat()
+                next_heartbeat += 1.0
+    finally:
+        if selector is not None:
+            with selector.lock:
+                selector.closing = True
+        runtime.close()
+    return 0

@@ -1,0 +1,5 @@
+"""``python -m retrace.processes.controller``: one control law as a process."""
+
+from retrace.processes.controller.process import main
+
+raise SystemExit(main())

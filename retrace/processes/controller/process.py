@@ -1,0 +1,210 @@
+"""Runs one control law on ``odom`` and ``planner/reference`` and publishes ``cmd_vel/<name>`` at a
+fixed rate on the process clock, whether it is the active controller or a hot standby.
+
+Safety: a zero command (with a logged, counted reason) when odometry or the reference is missing,
+older than ``--stale-s`` by its stamp against the clock, invalid, or asks to stop. Bumpless
+transfer: while it is not the controller whose commands reach ``cmd_vel``, it restarts its law
+from the command applied now (the selected ``cmd_vel``) every tick, so the first command the
+selector forwards after a switch continues from the applied one within the acceleration limits.
+Gains: ``@srv/controller/<name>/<instance>/gains`` (no parameters: read; ``key=value``: set).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import threading
+import time
+from collections.abc import Iterator
+
+from retrace import messages
+from retrace.bus import keys
+from retrace.core.control.errors import TrackingReference, TrackingState
+from retrace.core.control.law import LAWS, make_law, parse_gains
+from retrace.core.control.limits import ZERO, Command, CommandLimits
+from retrace.core.ssmr import JACKAL_LIMITS
+from retrace.processes.controller.requests import request_params
+from retrace.runtime.process import ProcessRuntime, add_process_arguments
+
+KIND = "controller"
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Command-line options of the controller process."""
+    parser = argparse.ArgumentParser(prog="retrace controller", description=__doc__)
+    parser.add_argument("--law", required=True, choices=sorted(LAWS), help="control law to run")
+    parser.add_argument("--rate-hz", type=float, default=50.0, help="command rate (default 50 Hz)")
+    parser.add_argument("--max-speed-mps", type=float, default=0.35,
+                        help="commanded maximum speed (default 0.35 m/s, the paper's)")
+    parser.add_argument("--max-accel-mps2", type=float, default=JACKAL_LIMITS.max_accel_mps2,
+                        help=f"command ramp limit (default the Jackal's {JACKAL_LIMITS.max_accel_mps2} m/s²)")
+    parser.add_argument("--max-yaw-accel-radps2", type=float, default=JACKAL_LIMITS.max_yaw_accel_radps2,
+                        help=f"command ramp limit (default the Jackal's {JACKAL_LIMITS.max_yaw_accel_radps2} rad/s²)")
+    parser.add_argument("--stale-s", type=float, default=0.2,
+                        help="odometry or reference older than this (by stamp) → zero (default 0.2 s)")
+    parser.add_argument("--trigger", choices=["clock", "odom"], default="clock",
+                        help="clock: a command every period on the process clock (default); odom: a command "
+                             "as each odometry message arrives, and at least every period (low latency)")
+    add_process_arguments(parser)
+    return parser
+
+
+def state_from(odom: messages.WheelOdometry) -> TrackingState:
+    """The controller's view of the robot from an odometry message."""
+    return TrackingState(odom.x_m, odom.y_m, odom.yaw_rad, odom.vx_mps, odom.omega_radps)
+
+
+def reference_from(ref: messages.Reference) -> TrackingReference:
+    """The controller's view of the desired trajectory from a planner reference."""
+    return TrackingReference(ref.x_m, ref.y_m, ref.yaw_rad, ref.vx_mps, ref.omega_radps,
+                             ref.ax_mps2, ref.alpha_radps2, ref.stop)
+
+
+class Controller:
+    """Latest inputs, the law, and one tick's decision; shared by the bus callbacks and the loop."""
+
+    def __init__(self, runtime: ProcessRuntime, law_kind: str, limits: CommandLimits, stale_s: float,
+                 period_s: float) -> None:
+        self.runtime, self.name = runtime, runtime.name
+        self.law = make_law(law_kind, limits)
+        self.stale_ns, self.period_s = int(stale_s * 1e9), period_s
+        self.lock = threading.Lock()
+        self.odom: messages.WheelOdometry | None = None
+        self.reference: messages.Reference | None = None
+        self.applied = ZERO
+        self.applied_source = ""
+        self.active_name = ""
+        self._logged_at: dict[str, float] = {}
+        self.odom_arrived = threading.Condition(self.lock)
+
+    # bus callbacks: store and return
+    def on_odom(self, message: messages.WheelOdometry) -> None:
+        with self.lock:
+            self.odom = message
+            self.odom_arrived.notify_all()
+
+    def odom_ticks(self) -> Iterator[int]:
+        """Times to compute at: as odometry arrives, and at least once a period (wall clock)."""
+        stop = self.runtime.stop_event
+        while not stop.is_set():
+            with self.lock:
+                seen = self.odom
+
+                def arrived(seen: messages.WheelOdometry | None = seen) -> bool:
+                    return self.odom is not seen or stop.is_set()
+
+                self.odom_arrived.wait_for(arrived, self.period_s)
+            yield self.runtime.now_ns()
+
+    def on_reference(self, message: messages.Reference) -> None:
+        with self.lock:
+            self.reference = message
+
+    def on_applied(self, message: messages.VelocityCommand) -> None:
+        with self.lock:
+            self.applied = Command(message.vx_mps, message.omega_radps)
+            self.applied_source = message.source
+
+    def on_active(self, message: messages.ActiveController) -> None:
+        with self.lock:
+            self.active_name = message.name
+
+    def on_gains(self, params: dict[str, str], payload: bytes | None) -> messages.ServiceReply:
+        """Read (no parameters) or set gains; refused with the reason, nothing changed, if invalid."""
+        try:
+            params = request_params(params, payload)
+            changes = dict(params)
+            max_speed = changes.pop("max_speed_mps", None)
+            values = parse_gains(changes)
+            limits = None
+            if max_speed is not None:
+                (speed,) = parse_gains({"max_speed_mps": max_speed}).values()
+                limits = dataclasses.replace(self.law.limits, max_speed_mps=min(speed, JACKAL_LIMITS.max_speed_mps))
+                limits.validate()
+            with self.lock:
+                if values:
+                    self.law.set_gains(values)
+                if limits is not None:
+                    self.law.set_limits(limits)
+                gains = {**self.law.gains(), "max_speed_mps": self.law.limits.max_speed_mps}
+        except ValueError as exc:
+            self.runtime.counters.add("gains_refused")
+            self.runtime.log.warning("gains refused: %s", exc)
+            return messages.ServiceReply(0, time.time_ns(), "", False, str(exc))
+        if params:
+            self.runtime.counters.add("gains_set")
+            self.runtime.log.info("gains set: %s", params)
+        return messages.ServiceReply(0, time.time_ns(), "", True, "set" if params else "current gains",
+                                     {k: repr(v) for k, v in gains.items()})
+
+    def _problem(self, now_ns: int) -> str | None:
+        for label, message in (("odometry", self.odom), ("reference", self.reference)):
+            if message is None:
+                return f"no {label} yet"
+            age_ns = now_ns - message.stamp_ns
+            if abs(age_ns) > self.stale_ns:
+                return f"{label} is {age_ns / 1e9:+.3f} s old (limit {self.stale_ns / 1e9:.3f} s)"
+        return None
+
+    def tick(self, now_ns: int) -> Command:
+        """This tick's command: the law's, or zero with a logged reason."""
+        with self.lock:
+            active = self.applied_source == self.name or self.active_name == self.name
+            if not active:
+                self.law.reset(self.applied)  # hot standby: continue from what is applied now
+            problem = self._problem(now_ns)
+            if problem is None:
+                assert self.odom is not None and self.reference is not None
+                command = self.law.step(state_from(self.odom), reference_from(self.reference), self.period_s)
+                problem = self.law.last_problem or None
+            else:
+                self.law.reset(ZERO)
+                command = ZERO
+        self.runtime.info["active"] = str(active).lower()
+        if problem is not None:
+            self.runtime.counters.add("zero_commands")
+            self._log_problem(problem, active)
+        return command
+
+    def _log_problem(self, problem: str, active: bool) -> None:
+        kind = problem.split(" ")[0] + problem.split(" ")[1]
+        now = time.monotonic()
+        if now - self._logged_at.get(kind, -1e9) > 1.0:  # one line a second per kind of reason
+            self._logged_at[kind] = now
+            level = self.runtime.log.warning if active else self.runtime.log.info
+            level("commanding zero: %s", problem)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the law until SIGINT/SIGTERM."""
+    args = build_parser().parse_args(argv)
+    if not (0 < args.rate_hz <= 1000 and min(args.max_speed_mps, args.stale_s, args.max_accel_mps2,
+                                             args.max_yaw_accel_radps2) > 0):
+        build_parser().error("--rate-hz, --max-speed-mps, --max-*-accel and --stale-s must be positive")
+    args.name = args.name or args.law
+    runtime = ProcessRuntime(KIND, args)
+    try:
+        period_s = 1.0 / args.rate_hz
+        limits = dataclasses.replace(CommandLimits.for_robot(args.max_speed_mps),
+                                     max_accel_mps2=min(args.max_accel_mps2, JACKAL_LIMITS.max_accel_mps2),
+                                     max_yaw_accel_radps2=min(args.max_yaw_accel_radps2,
+                                                              JACKAL_LIMITS.max_yaw_accel_radps2))
+        controller = Controller(runtime, args.law, limits, args.stale_s, period_s)
+        runtime.info.update({"law": args.law, "rate_hz": str(args.rate_hz)})
+        bus = runtime.bus
+        out = bus.publisher(keys.controller_cmd_vel(runtime.name), messages.VelocityCommand, command=True)
+        bus.subscribe(keys.ODOM, messages.WheelOdometry, controller.on_odom)
+        bus.subscribe(keys.PLANNER_REFERENCE, messages.Reference, controller.on_reference)
+        bus.subscribe(keys.CMD_VEL, messages.VelocityCommand, controller.on_applied)
+        bus.subscribe(keys.CONTROL_ACTIVE, messages.ActiveController, controller.on_active)
+        bus.serve(runtime.keys.service(KIND, runtime.name, bus.instance, "gains"), controller.on_gains)
+        runtime.state = "running"
+        ticks = (controller.odom_ticks() if args.trigger == "odom"
+                 else runtime.clock.ticks(period_s, runtime.stop_event))
+        for now_ns in ticks:
+            command = controller.tick(now_ns)
+            out.put(messages.VelocityCommand(out.next_seq(), now_ns, "base_link", command.vx_mps,
+                                             command.omega_radps, runtime.name))
+    finally:
+        runtime.close()
+    return 0

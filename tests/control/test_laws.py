@@ -1,0 +1,116 @@
+"""Control laws at their edges: limits and ramps, the baseline's published examples, bad input,
+gain validation, bumpless reset."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from retrace.core.control.baseline import BaselineParams, baseline_command, polar_errors, scale_velocity
+from retrace.core.control.errors import TrackingReference, TrackingState
+from retrace.core.control.law import BaselineLaw, SmcLaw, make_law, parse_gains
+from retrace.core.control.limits import Command, CommandLimits, limit
+from retrace.core.control.smc import SmcMemory, SmcParams, smc_step
+
+LIMITS = CommandLimits.for_robot(0.35)
+STILL = TrackingState(0.0, 0.0, 0.0, 0.0, 0.0)
+AHEAD = TrackingReference(0.3, 0.1, 0.0, 0.35, 0.0)
+
+
+def test_limit_clips_speed_and_ramps_within_acceleration() -> None:
+    out = limit(Command(5.0, -9.0), Command(0.0, 0.0), LIMITS, 0.02)
+    assert out == Command(pytest.approx(0.35), pytest.approx(-0.5))  # 25 rad/s² × 0.02 s
+    out = limit(Command(0.1, 0.0), Command(0.3, 0.0), LIMITS, 0.001)
+    assert out.vx_mps == pytest.approx(0.28)  # 20 m/s² × 1 ms
+    assert limit(Command(math.nan, 1.0), Command(0.2, 0.0), LIMITS, 0.02) == Command(pytest.approx(0.0), 0.0)
+
+
+def test_baseline_published_examples() -> None:
+    rho, alpha, beta = polar_errors(0.0, 0.0, 0.0, 1.0, 0.2, 0.0)
+    assert (rho, alpha, beta) == pytest.approx((1.019804, 0.197396, -0.197396), abs=1e-6)
+    p = BaselineParams(v_max_mps=0.2, omega_min_radps=0.15, omega_max_radps=0.93)
+    expected = {(0.5, 0.4, False): (0.2, 0.16), (0.05, 2.0, False): (0.02325, 0.93), (0.0, 0.3, False): (0, 0.15),
+                (0.05, 0.1, True): (0.05, 0.1), (0.0, 2.0, True): (0, 0.15), (0.0, 0.05, True): (0, 0.15),
+                (0.0, 0.5, True): (0, 0.5)}
+    for (v, w, stop), want in expected.items():
+        assert scale_velocity(v, w, stop, p) == pytest.approx(want, abs=1e-9), (v, w, stop)
+
+
+def test_baseline_turns_on_the_spot_near_the_goal_and_stops_at_rest() -> None:
+    p = BaselineParams()
+    near = TrackingReference(0.02, 0.0, 0.5, 0.35, 0.0)
+    v, w = baseline_command(STILL, near, p)
+    assert v == 0.0 and w > 0
+    at_rest = TrackingReference(0.02, 0.0, 0.1, 0.0, 0.0)
+    assert baseline_command(STILL, at_rest, p) == (0.0, 0.0)
+
+
+@pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf, 1e9])
+@pytest.mark.parametrize("where", ["state", "reference"])
+@pytest.mark.parametrize("kind", ["smc", "baseline"])
+def test_bad_input_gives_zero_with_a_reason(kind: str, where: str, bad: float) -> None:
+    law = make_law(kind, LIMITS)
+    law.step(STILL, AHEAD, 0.02)
+    state = TrackingState(bad, 0.0, 0.0, 0.0, 0.0) if where == "state" else STILL
+    ref = TrackingReference(0.3, bad, 0.0, 0.35, 0.0) if where == "reference" else AHEAD
+    out = law.step(state, ref, 0.02)
+    assert out == Command(0.0, 0.0)
+    assert where in law.last_problem
+    good = law.step(STILL, AHEAD, 0.02)  # and it recovers on the next good input
+    assert good.is_finite() and law.last_problem == ""
+
+
+@pytest.mark.parametrize("dt", [0.0, -0.02, 3.0, math.nan])
+def test_bad_time_step_gives_zero(dt: float) -> None:
+    law = SmcLaw(LIMITS)
+    assert law.step(STILL, AHEAD, dt) == Command(0.0, 0.0)
+    assert "time step" in law.last_problem
+
+
+def test_stop_reference_gives_zero() -> None:
+    law = BaselineLaw(LIMITS)
+    stop = TrackingReference(1.0, 0.0, 0.0, 0.35, 0.0, stop=True)
+    assert law.step(STILL, stop, 0.02) == Command(0.0, 0.0)
+    assert "stop" in law.last_problem
+
+
+def test_smc_output_is_finite_at_its_former_singularity() -> None:
+    """ε1 = x0 makes the printed eq. (10) denominator x̂0 − ε1 vanish; the coded one cannot."""
+    p = SmcParams(control_point_m=0.0, ki1=0.0, ki2=0.0)
+    for e1 in (p.x0_min_m, 0.0, p.x0_m, p.x0_max_m):
+        ref = TrackingReference(e1, 0.05, 0.2, 0.35, 0.3, 0.1, 0.1)
+        out, _ = smc_step(TrackingState(0, 0, 0, 0.3, 0.1), ref, p, SmcMemory(), 0.02)
+        assert math.isfinite(out.vx_ref_mps) and math.isfinite(out.omega_ref_radps)
+
+
+def test_reset_makes_the_next_command_continue_from_the_applied_one() -> None:
+    for kind in ("smc", "baseline"):
+        law = make_law(kind, LIMITS)
+        applied = Command(0.3, -0.4)
+        law.reset(applied)
+        first = law.step(STILL, TrackingReference(0.0, 0.0, 3.0, 0.0, 0.0), 0.02)
+        assert abs(first.vx_mps - applied.vx_mps) <= LIMITS.max_accel_mps2 * 0.02 + 1e-12
+        assert abs(first.omega_radps - applied.omega_radps) <= LIMITS.max_yaw_accel_radps2 * 0.02 + 1e-12
+
+
+def test_gain_changes_are_validated_and_atomic() -> None:
+    law = SmcLaw(LIMITS)
+    law.set_gains({"k1": 12.0, "lambda2": 2.0})
+    assert law.gains()["k1"] == 12.0 and law.gains()["lambda2"] == 2.0
+    law.set_gains({"c1": 0.3})
+    assert law.params.c.c1 == 0.3
+    before = law.gains()
+    for bad in ({"k1": -1.0}, {"tau2": 0.0}, {"x0_m": 0.5}, {"k1": 3.0, "nonsense": 1.0}, {"c2": 0.0}):
+        with pytest.raises(ValueError):
+            law.set_gains(bad)
+        assert law.gains() == before
+    base = BaselineLaw(LIMITS)
+    with pytest.raises(ValueError, match="stability"):
+        base.set_gains({"k_beta": 1.0})
+    with pytest.raises(ValueError):
+        parse_gains({"k1": "nan"})
+    with pytest.raises(ValueError):
+        parse_gains({"k1": "fast"})
+    with pytest.raises(ValueError):
+        make_law("pid", LIMITS)
