@@ -36,7 +36,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     from retrace.demo.evaluation import evaluate_demo, write_json
     from retrace.demo.pipeline import repeat, teach
-    from retrace.route.store import read_route
+    from retrace.route.format import load_route
 
     run_dir = Path(args.run_dir or f"runs/demo-{time.strftime('%Y%m%d-%H%M%S')}")
     run_dir.mkdir(parents=True, exist_ok=True)
@@ -51,11 +51,14 @@ def main(argv: list[str] | None = None) -> int:
     route_dir = run_dir / "route"
     progress(f"run folder {run_dir}; teaching the {args.route} route on {args.terrain} at {args.rate}× real time")
     teach(opts, route_dir, progress)
-    route = read_route(route_dir)
+    route = load_route(route_dir)
     progress(f"repeating with {args.controller} at {args.speed} m/s")
     _, finished = repeat(opts, route_dir, progress)
+    if not finished:
+        progress("the planner did not report the end of the route")
     label = f"{args.controller} {args.terrain} {args.speed} m/s"
-    result = evaluate_demo(run_dir, label, args.seed, [k.stamp_ns for k in route.keyframes], finished)
+    result = evaluate_demo(run_dir / "teach.mcap", run_dir / "repeat.mcap", run_dir / "figure4.png", label,
+                           args.seed, [k.stamp_ns for k in route.keyframes])
     print(result.table)
     print(f"\nfigure: {result.figure}\nrecordings: {run_dir / 'teach.mcap'}, {run_dir / 'repeat.mcap'}")
     if args.json:

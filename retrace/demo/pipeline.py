@@ -212,7 +212,7 @@ def repeat(opts: DemoOptions, route_dir: Path, progress: ProgressFn, name: str =
         for law in ("smc", "baseline"):
             phase.start(f"controller-{law}", "controller", "--law", law, "--name", law,
                         "--max-speed-mps", str(opts.speed_mps))
-        phase.start("planner", "repeat", str(route_dir), "--speed-mps", str(opts.speed_mps), *opts.planner_args)
+        phase.start("planner", "repeat", str(route_dir), "--speed", str(opts.speed_mps), *opts.planner_args)
         _wait(lambda: _select(env, opts.controller), 60, phase, f"selecting controller {opts.controller}")
         budget_s = opts.timeout_factor * plan.length_m / opts.speed_mps / max(opts.rate, 0.5) + 120
         end = time.monotonic() + budget_s

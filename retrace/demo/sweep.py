@@ -43,11 +43,11 @@ class EvalCase:
 
 #: Sensitivity variants: (name, planner overrides, teach overrides) — one changed at a time.
 SENSITIVITY: tuple[tuple[str, tuple[str, ...], tuple[str, ...]], ...] = (
-    ("K_p=0.005", ("--set", "k_p=0.005"), ()),
-    ("K_theta=0.005", ("--set", "k_theta=0.005"), ()),
-    ("K_s=2", ("--set", "k_s=2"), ()),
-    ("tau_s=0.2", (), ("--set", "tau_s_m=0.2")),
-    ("tau_theta=10", (), ("--set", "tau_theta_deg=10")),
+    ("K_p=0.005", ("--set", "path_gain=0.005"), ()),
+    ("K_theta=0.005", ("--set", "heading_gain=0.005"), ()),
+    ("K_s=2", ("--set", "search_neighbours=2"), ()),
+    ("tau_s=0.2", (), ("--set", "keyframe_distance_m=0.2")),
+    ("tau_theta=10", (), ("--set", "keyframe_angle_deg=10")),
 )
 
 
@@ -68,7 +68,7 @@ def run_sweep(cases: list[EvalCase], out_dir: Path, rate: float, route: str,
     taught: dict[tuple[str, int, tuple[str, ...]], tuple[Path, list[int]]] = {}
     reports: dict[str, list[RunReport]] = {}
     runs: list[dict[str, Any]] = []
-    from retrace.route.store import read_route
+    from retrace.route.format import load_route
 
     for i, case in enumerate(cases):
         key = (case.terrain, case.seed, case.teach_args)
@@ -80,7 +80,7 @@ def run_sweep(cases: list[EvalCase], out_dir: Path, rate: float, route: str,
             progress(f"[{i + 1}/{len(cases)}] teaching {case.terrain} seed {case.seed} {' '.join(case.teach_args)}")
             teach_dir.mkdir(parents=True, exist_ok=True)
             teach(opts, teach_dir / "route", progress)
-            taught[key] = (teach_dir, [k.stamp_ns for k in read_route(teach_dir / "route").keyframes])
+            taught[key] = (teach_dir, [k.stamp_ns for k in load_route(teach_dir / "route").keyframes])
         teach_dir, stamps = taught[key]
         case_dir = out_dir / case.slug
         case_dir.mkdir(parents=True, exist_ok=True)

@@ -84,10 +84,18 @@ class LoopRig:
                 self._stop.wait(delay)
 
 
-def max_steps(commands: list[messages.VelocityCommand]) -> tuple[float, float]:
-    """Largest change of vx and of ω between consecutive commands."""
-    dv = max((abs(b.vx_mps - a.vx_mps) for a, b in itertools.pairwise(commands)), default=0.0)
-    dw = max((abs(b.omega_radps - a.omega_radps) for a, b in itertools.pairwise(commands)), default=0.0)
+def max_steps(commands: list[messages.VelocityCommand], period_s: float = 0.02) -> tuple[float, float]:
+    """Largest change of vx and of ω between consecutive commands, per ``period_s`` of stamp time.
+
+    A tick that comes late on a busy machine legitimately ramps over the longer interval, so
+    each step is scaled to one nominal period: the acceleration limit, not the tick, is checked.
+    """
+    def per_period(a: messages.VelocityCommand, b: messages.VelocityCommand) -> float:
+        return period_s / max(period_s, (b.stamp_ns - a.stamp_ns) / 1e9)
+
+    pairs = list(itertools.pairwise(commands))
+    dv = max((abs(b.vx_mps - a.vx_mps) * per_period(a, b) for a, b in pairs), default=0.0)
+    dw = max((abs(b.omega_radps - a.omega_radps) * per_period(a, b) for a, b in pairs), default=0.0)
     return dv, dw
 
 

@@ -5,10 +5,14 @@ parameter: read the active one and the live ones); a controller without a liveli
 one alive but not publishing, is refused with the reason. One lock covers the active name and
 forwarding, so a switch is atomic at the single consumer (zenoh-mcap.md §7.3).
 
-Safety chain (§7.4): when the active controller's token disappears (killed) or its stream goes
-silent for ``--input-timeout-s``, the mux switches to the first live, publishing ``--fallback``,
-or to none, and then sends an explicit zero on ``cmd_vel`` at once; the driver's own watchdog is
-the last line. ``control/active`` is published on every change and once a second.
+Safety chain (§7.4): when the active controller's token disappears (killed), the mux switches to
+the first live, publishing ``--fallback``, or to none with an explicit zero on ``cmd_vel`` at
+once. When its stream goes silent for ``--input-timeout-s`` (hung, or starved of CPU), the mux
+fails over the same way if a fallback publishes; otherwise it sends the explicit zero and keeps
+the controller selected but *stalled*, forwarding again only once it publishes afresh (as
+twist_mux treats a timed-out input), so a hiccup stops the robot without ending the run. The
+driver's own watchdog is the last line. ``control/active`` is published on every change and
+once a second.
 """
 
 from __future__ import annotations
@@ -58,6 +62,7 @@ class Selector:
         self.out = bus.publisher(keys.CMD_VEL, messages.VelocityCommand, command=True)
         self.active_pub = bus.publisher(keys.CONTROL_ACTIVE, messages.ActiveController)
         self.reason = "start"
+        self.stalled = False  # the active controller timed out: zero sent, waiting for it to resume
         self.closing = False  # set before the session closes: callbacks then publish nothing
 
     # ------------------------------------------------------------------ bus callbacks
@@ -67,6 +72,10 @@ class Selector:
             self.last_rx[name] = time.monotonic()
             self.last_cmd[name] = message
             if name == self.active:
+                if self.stalled:
+                    self.stalled = False
+                    self.log.info("active controller %s publishes again: forwarding", name)
+                    self.runtime.counters.add("resumed")
                 self._forward(name, message)
 
     def _forward(self, name: str, message: messages.VelocityCommand) -> None:
@@ -137,6 +146,7 @@ class Selector:
 
     def _switch(self, name: str | None, reason: str) -> None:
         previous, self.active, self.reason = self.active, name, reason
+        self.stalled = False
         self.active_since = time.monotonic()
         if name is None:  # explicit zero first; the driver's watchdog is the last line
             self._send_zero()
@@ -169,9 +179,17 @@ class Selector:
             if self.active is not None:
                 since = max(self.last_rx.get(self.active, -1e9), self.active_since)
                 silent_s = time.monotonic() - since
-                if silent_s > self.timeout_s:
+                if silent_s > self.timeout_s and not self.stalled:
                     lost = self.active
-                    self._switch(self._fallback_for(lost), f"{lost} silent for {silent_s * 1e3:.0f} ms")
+                    fallback = self._fallback_for(lost)
+                    if fallback is not None:
+                        self._switch(fallback, f"{lost} silent for {silent_s * 1e3:.0f} ms")
+                    else:
+                        self.stalled = True
+                        self._send_zero()
+                        self.runtime.counters.add("stalls")
+                        self.log.warning("active controller %s silent for %.0f ms: explicit zero, waiting for it",
+                                         lost, silent_s * 1e3)
             elif self.initial and self._selectable_problem(self.initial) is None:
                 self._switch(self.initial, "initial")
                 self.initial = ""
