@@ -48,6 +48,27 @@ def keyframe_poses(teach: RecordedRun, keyframe_stamps_ns: list[int]) -> Traject
     return Trajectory(t[keep], x, y, yaw)
 
 
+def reference_in_world(repeat: RecordedRun, keyframes: Trajectory | None) -> Trajectory | None:
+    """The planner's references mapped onto the taught path in the world.
+
+    A reference sits at σ = progress·(N − 1) keyframes along the route; its world pose is the
+    teach ground truth interpolated between keyframes ⌊σ⌋ and ⌈σ⌉ — the taught path plus the
+    planner's timing law (metrics.md §1), free of the repeat's odometry drift.
+    """
+    import numpy as np
+
+    refs = repeat.streams.get(keys.PLANNER_REFERENCE, [])
+    if keyframes is None or len(keyframes) < 2 or not refs:
+        return None
+    sigma = np.array([m.progress for m in refs]) * (len(keyframes) - 1)  # type: ignore[attr-defined]
+    index = np.arange(len(keyframes), dtype=float)
+    t = repeat.t_s(keys.PLANNER_REFERENCE)
+    keep = np.concatenate(([True], np.diff(t) > 0))
+    yaw = np.unwrap(keyframes.yaw_rad)
+    return Trajectory(t[keep], np.interp(sigma, index, keyframes.x_m)[keep],
+                      np.interp(sigma, index, keyframes.y_m)[keep], np.interp(sigma, index, yaw)[keep])
+
+
 def evaluate_demo(teach_mcap: Path, repeat_mcap: Path, figure_path: Path, label: str, seed: int,
                   keyframe_stamps_ns: list[int]) -> DemoResult:
     """Evaluate a repeat recording against its teach recording; write the figure; the result."""
@@ -57,8 +78,9 @@ def evaluate_demo(teach_mcap: Path, repeat_mcap: Path, figure_path: Path, label:
     repeat_gt = repeat.trajectory()
     commands = repeat.commands()
     finished_s = repeat.first_state_time("finished")
-    report = evaluate_run(teach_gt, repeat_gt, commands=commands,
-                          keyframes=keyframe_poses(teach, keyframe_stamps_ns),
+    keyframes = keyframe_poses(teach, keyframe_stamps_ns)
+    report = evaluate_run(teach_gt, repeat_gt, reference=reference_in_world(repeat, keyframes), commands=commands,
+                          keyframes=keyframes,
                           finished_s=finished_s, label=label, seed=seed, config=DEMO_METRICS)
     summary = aggregate([report])
     table = format_table([(label, summary)])
