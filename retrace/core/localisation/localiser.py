@@ -1,0 +1,328 @@
+"""Repeat-mode localiser: a deterministic state machine fed odometry and images with stamps.
+
+State: the transform A (taught frame → odometry frame), the current segment of the taught path
+and the reference's progress. On each image the query is matched against the 2·K_s+3
+keyframes around the next goal; Dall'Osto et al.'s heading correction rotates the path about the
+robot and their along-path correction slides it along its tangent (reference §7.5), both as an
+update of A, so they persist for the rest of the route. A short sequence of frames, aligned by
+odometry, votes for the matched keyframe; when that vote is confident and disagrees with the
+belief by more than a keyframe, progress is pulled towards it (relocalisation). Global
+localisation against all keyframes picks the start (reference §7.2). ``lost`` when images stop
+matching, the camera stops, or the robot is too far from the path.
+"""
+
+from __future__ import annotations
+
+import collections
+import dataclasses
+import math
+
+import numpy as np
+
+from retrace.core.localisation import corrections
+from retrace.core.localisation.path import TaughtPath
+from retrace.core.localisation.reference import ReferenceSample, ReferenceState, advance_reference, hold_sample
+from retrace.core.localisation.se2 import Pose, compose, inverse
+from retrace.core.planner_config import PlannerConfig
+from retrace.core.vision.ncc import PreparedReference, best_offsets, offset_to_rad, prepare_query
+
+IDLE, REPEATING, LOST, FINISHED = "idle", "repeating", "lost", "finished"
+#: Largest keyframe distance one frame's relocalisation pull acts on (keyframes).
+RELOCALISATION_SPAN = 2.0
+
+
+@dataclasses.dataclass(frozen=True)
+class CorrectionResult:
+    """One camera frame's evidence and the corrections it produced."""
+
+    stamp_ns: int
+    heading_correction_rad: float
+    along_path_correction_m: float  # > 0: progress moved forward
+    matched_keyframe: int
+    keyframe_indices: tuple[int, ...]
+    offsets_px: tuple[int, ...]
+    correlations: tuple[float, ...]
+    belief_keyframe: int
+    progress: float
+
+
+@dataclasses.dataclass(frozen=True)
+class StateChange:
+    """The planner entered ``state`` for ``reason``."""
+
+    state: str
+    reason: str
+
+
+class RepeatLocaliser:
+    """Localise along a taught route and produce references; no I/O, time from the stamps only."""
+
+    def __init__(self, poses: np.ndarray, bank: PreparedReference, config: PlannerConfig) -> None:
+        if len(bank) != len(poses):
+            raise ValueError(f"{len(poses)} poses but {len(bank)} keyframe images")
+        self.config = config
+        self.path = TaughtPath(poses, config.turning_distance_m)
+        self.bank = bank
+        self.count = self.path.count
+        self.state = IDLE
+        self.reason = "waiting for odometry and a first image"
+        self.changes: list[StateChange] = []
+        self.transform: Pose = (0.0, 0.0, 0.0)  # A: taught frame → odometry frame
+        self.segment = 0
+        self.u = 0.0
+        self.cross_track_m = 0.0
+        self.reference = ReferenceState(0.0)
+        self.odom: Pose | None = None
+        self.odom_stamp_ns: int | None = None
+        self.image_stamp_ns: int | None = None
+        self.good_match_stamp_ns: int | None = None
+        self.good_streak = 0  # consecutive frames whose best correlation reached lost_correlation
+        self.frame_interval_s = 0.0
+        self.history: collections.deque[tuple[float, np.ndarray, np.ndarray]] = collections.deque(
+            maxlen=config.sequence_frames)
+        self.rejected: collections.Counter[str] = collections.Counter()
+        self._held: ReferenceSample | None = None
+
+    # ------------------------------------------------------------------ helpers
+    @property
+    def progress_lambda(self) -> float:
+        """The robot's along-path position λ = segment + u (u clipped to [0, 1])."""
+        return self.segment + min(max(self.u, 0.0), 1.0)
+
+    @property
+    def belief_keyframe(self) -> int:
+        """The keyframe nearest the robot's along-path position."""
+        return round(self.progress_lambda)
+
+    def _enter(self, state: str, reason: str) -> None:
+        if state != self.state or reason != self.reason:
+            self.state, self.reason = state, reason
+            self.changes.append(StateChange(state, reason))
+
+    def pop_changes(self) -> list[StateChange]:
+        """State changes since the last call (for ``planner/state``)."""
+        out, self.changes = self.changes, []
+        return out
+
+    def _taught_pose(self) -> Pose:
+        assert self.odom is not None
+        return compose(inverse(self.transform), self.odom)
+
+    def _set_taught_pose(self, taught: Pose) -> None:
+        """Choose A so that the robot's current odometry pose is ``taught`` in the taught frame."""
+        assert self.odom is not None
+        self.transform = compose(self.odom, inverse(taught))
+
+    def _relocate(self) -> None:
+        self.segment, self.u, self.cross_track_m = self.path.locate(self._taught_pose(), self.segment)
+
+    def _to_odom(self, sample: ReferenceSample) -> ReferenceSample:
+        x, y, yaw = compose(self.transform, (sample.x_m, sample.y_m, sample.yaw_rad))
+        return dataclasses.replace(sample, x_m=x, y_m=y, yaw_rad=yaw)
+
+    def _stop_sample(self) -> ReferenceSample:
+        if self._held is None:
+            if self.state == IDLE and self.odom is not None:
+                x, y, yaw = self.odom
+                self._held = ReferenceSample(x, y, yaw, 0.0, 0.0, 0.0, 0.0, -1, 0.0, True)
+                held, self._held = self._held, None
+                return held
+            self._held = self._to_odom(hold_sample(self.path, self.reference.sigma))
+        return self._held
+
+    def _match(self, image: np.ndarray, indices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        bank = self.bank.subset(indices)
+        return best_offsets(bank, prepare_query(image, bank))
+
+    # ------------------------------------------------------------------ odometry
+    def on_odometry(self, stamp_ns: int, pose: Pose) -> ReferenceSample | None:
+        """Advance with one odometry message; the reference to publish (None if rejected)."""
+        if not all(math.isfinite(v) for v in pose):
+            self.rejected["odometry_not_finite"] += 1
+            return None
+        if self.odom_stamp_ns is not None:
+            if stamp_ns <= self.odom_stamp_ns:
+                self.rejected["odometry_out_of_order"] += 1
+                return None
+            assert self.odom is not None
+            dt = (stamp_ns - self.odom_stamp_ns) * 1e-9
+            jump = math.hypot(pose[0] - self.odom[0], pose[1] - self.odom[1])
+            if jump > self.config.max_odometry_speed_mps * dt + 0.01:
+                self.rejected["odometry_jump"] += 1
+                return None
+        self.odom, self.odom_stamp_ns = pose, stamp_ns
+        if self.state != REPEATING:
+            return self._stop_sample()
+        self._relocate()
+        if self.cross_track_m > self.config.max_path_deviation_m:
+            return self._lose(f"off the route: {self.cross_track_m:.2f} m from the taught path")
+        assert self.image_stamp_ns is not None and self.good_match_stamp_ns is not None
+        if (stamp_ns - self.image_stamp_ns) * 1e-9 > self.config.camera_timeout_s:
+            return self._lose(f"camera stopped: no image for {(stamp_ns - self.image_stamp_ns) * 1e-9:.1f} s")
+        if (stamp_ns - self.good_match_stamp_ns) * 1e-9 > self.config.lost_after_s:
+            return self._lose(f"images do not match the route (correlation < {self.config.lost_correlation} "
+                              f"for {(stamp_ns - self.good_match_stamp_ns) * 1e-9:.1f} s)")
+        if self._at_end():
+            if self.config.loop:
+                self._wrap_loop()
+            else:
+                self._enter(FINISHED, "end of the route reached")
+                self._held = None
+                self.reference = dataclasses.replace(self.reference, sigma=self.count - 1.0)
+                return self._stop_sample()
+        self.reference, sample = advance_reference(
+            self.path, self.reference, stamp_ns, self.progress_lambda, self.config)
+        return self._to_odom(sample)
+
+    def _at_end(self) -> bool:
+        if self.segment < self.count - 2:
+            return False
+        if self.u >= 1.0:
+            return True
+        end = self.path.poses[-1]
+        taught = self._taught_pose()
+        return (self.u > 0.5 and math.hypot(taught[0] - end[0], taught[1] - end[1])
+                < self.config.finish_tolerance_m)
+
+    def _wrap_loop(self) -> None:
+        """Loop routes: continue from keyframe 0, assuming the route ends where it started."""
+        g0, gl = tuple(self.path.poses[0]), tuple(self.path.poses[-1])
+        taught = compose(compose(g0, inverse(gl)), self._taught_pose())  # type: ignore[arg-type]
+        self._set_taught_pose(taught)
+        self.segment = 0
+        self._relocate()
+        self.reference = dataclasses.replace(self.reference, sigma=self.progress_lambda)
+        self.history.clear()
+
+    def _lose(self, reason: str) -> ReferenceSample:
+        self._held = None
+        self._enter(LOST, reason)
+        return self._stop_sample()
+
+    # ------------------------------------------------------------------ images
+    def on_image(self, stamp_ns: int, image: np.ndarray) -> CorrectionResult | None:
+        """Use one preprocessed camera frame; the correction made (None if none was possible)."""
+        if self.image_stamp_ns is not None and stamp_ns <= self.image_stamp_ns:
+            self.rejected["image_out_of_order"] += 1
+            return None
+        if image.shape != (self.bank.height, self.bank.width) or not np.all(np.isfinite(image)):
+            self.rejected["image_bad_shape"] += 1
+            return None
+        self.frame_interval_s = 0.0 if self.image_stamp_ns is None else (stamp_ns - self.image_stamp_ns) * 1e-9
+        self.image_stamp_ns = stamp_ns
+        if self.odom is None or self.state == FINISHED:
+            return None
+        if self.state == IDLE:
+            return self._start(stamp_ns, image)
+        if self.state == LOST and not self.reason.startswith(("camera", "images")):
+            return None
+        return self._correct(stamp_ns, image)
+
+    def _start(self, stamp_ns: int, image: np.ndarray) -> CorrectionResult | None:
+        """Global localisation (reference §7.2) or start at keyframe 0."""
+        indices = np.arange(self.count)
+        offsets, rhos = self._match(image, indices)
+        if self.config.global_localisation:
+            b = int(np.argmax(rhos))
+            if rhos[b] < self.config.min_init_correlation:
+                self.reason = f"waiting: best correlation {rhos[b]:.3f} < {self.config.min_init_correlation}"
+                return None
+            if b == 0 or (b == 1 and self.count > 2 and rhos[0] > rhos[2]):
+                start = 0
+            elif b == self.count - 1:
+                start = self.count - 3 if self.count > 2 else 0
+            else:
+                start = b if rhos[b + 1] >= rhos[b - 1] else b - 1
+            reason = f"global localisation: keyframe {start} (best match {b}, correlation {rhos[b]:.3f})"
+        else:
+            start, reason = 0, "started at keyframe 0"
+        start = max(0, min(start, self.count - 2))
+        self._set_taught_pose(tuple(self.path.poses[start]))  # type: ignore[arg-type]
+        self.segment, self.u = start, 0.0
+        self._relocate()
+        self.reference = ReferenceState(self.progress_lambda, 0.0, self.odom_stamp_ns)
+        self.good_match_stamp_ns = stamp_ns
+        self.history.clear()
+        self._held = None
+        self._enter(REPEATING, reason)
+        lo, hi = max(0, start - 3), min(self.count, start + 4)
+        return CorrectionResult(stamp_ns, 0.0, 0.0, int(np.argmax(rhos)), tuple(range(lo, hi)),
+                                tuple(int(v) for v in offsets[lo:hi]), tuple(float(v) for v in rhos[lo:hi]),
+                                self.belief_keyframe, self.progress_lambda)
+
+    def _sequence_scores(self, indices: np.ndarray, rhos: np.ndarray) -> np.ndarray:
+        """Each candidate keyframe's correlation averaged over the last frames, each frame's
+        correlations shifted by the odometry progress made since it was taken."""
+        lam = self.progress_lambda
+        self.history.append((lam, indices.astype(np.float64), rhos))
+        total = np.zeros(len(indices))
+        count = np.zeros(len(indices))
+        for lam_h, idx_h, rho_h in self.history:
+            where = indices - (lam - lam_h)
+            inside = (where >= idx_h[0]) & (where <= idx_h[-1])
+            total[inside] += np.interp(where[inside], idx_h, rho_h)
+            count[inside] += 1
+        return np.where(count > 0, total / np.maximum(count, 1), 0.0)
+
+    def _correct(self, stamp_ns: int, image: np.ndarray) -> CorrectionResult:
+        cfg = self.config
+        self._relocate()
+        n = min(self.segment + 1, self.count - 1)
+        lo = max(0, n - cfg.search_neighbours - 1)
+        hi = min(self.count - 1, n + cfg.search_neighbours + 1)
+        indices = np.arange(lo, hi + 1)
+        offsets, rhos = self._match(image, indices)
+        best = float(np.max(rhos))
+        self.good_streak = self.good_streak + 1 if best >= cfg.lost_correlation else 0
+        if best >= cfg.lost_correlation:
+            self.good_match_stamp_ns = stamp_ns
+            if self.state == LOST and self.good_streak >= cfg.recover_frames:
+                self._held = None
+                self.reference = ReferenceState(self.progress_lambda, 0.0, self.odom_stamp_ns)
+                self._enter(REPEATING, f"images match again (correlation {best:.3f})")
+        scores = self._sequence_scores(indices, rhos)
+        # The vote is taken over keyframes within ±K_s of the belief, so it has no bias ahead.
+        centre = round(self.progress_lambda)
+        eligible = np.where(np.abs(indices - centre) <= cfg.search_neighbours, scores, -np.inf)
+        matched = int(indices[int(np.argmax(eligible))])
+        rc = d_c = pull = 0.0
+        turning = bool(self.path.turning[self.segment])
+        if self.state == REPEATING and not turning:
+            # Gains act per frame (reference §7.5); with gain_rate_hz they are per frame at that rate,
+            # so a slower camera corrects as fast per second (reference §11 item 8).
+            rate = 1.0 if cfg.gain_rate_hz <= 0 else min(3.0, self.frame_interval_s * cfg.gain_rate_hz)
+            by_index = {int(j): float(r) for j, r in zip(indices, rhos, strict=True)}
+            k_prev, k_next = n - 1 - lo, n - lo
+            fov, width = cfg.fov_deg, self.bank.width
+            rc = corrections.heading_correction(
+                offset_to_rad(offsets[k_prev], fov, width), offset_to_rad(offsets[k_next], fov, width),
+                rhos[k_prev], rhos[k_next], self.u, cfg.heading_gain * rate, cfg.correlation_threshold, turning)
+            pos = corrections.along_path_position(n, self.count, cfg.search_neighbours, by_index,
+                                                  self.u, cfg.correlation_threshold)
+            spacing = float(self.path.chords[self.segment])
+            d_c = corrections.along_path_correction(pos, spacing, cfg.path_gain * rate)
+            # Relocalisation: the sequence vote pulls progress towards it when it leads the belief.
+            belief = self.progress_lambda
+            k_belief = int(np.clip(round(belief), lo, hi)) - lo
+            lead = scores[matched - lo] - scores[k_belief]
+            if (len(self.history) == self.history.maxlen and lead >= cfg.relocalisation_margin
+                    and rhos[matched - lo] >= cfg.correlation_threshold):
+                step = float(np.clip(matched - belief, -RELOCALISATION_SPAN, RELOCALISATION_SPAN))
+                pull = cfg.relocalisation_gain * rate * step * spacing
+            self._apply(rc, -d_c + pull)
+        return CorrectionResult(stamp_ns, rc, -d_c + pull, matched, tuple(int(j) for j in indices),
+                                tuple(int(v) for v in offsets), tuple(float(v) for v in rhos),
+                                self.belief_keyframe, self.progress_lambda)
+
+    def _apply(self, rc: float, forward_m: float) -> None:
+        """Rotate the path about the robot by rc (CCW) and slide it back by ``forward_m``.
+
+        In the taught frame the robot turns by −rc and moves ``forward_m`` along the segment's
+        direction of travel: the goal ahead comes nearer (reference §7.5 (c)).
+        """
+        x, y, yaw = self._taught_pose()
+        i = self.segment
+        a, b = self.path.poses[i, :2], self.path.poses[i + 1, :2]
+        t = (b - a) / max(float(self.path.chords[i]), 1e-9)
+        self._set_taught_pose((x + forward_m * float(t[0]), y + forward_m * float(t[1]), yaw - rc))
+        self._relocate()

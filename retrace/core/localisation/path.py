@@ -1,0 +1,182 @@
+"""The taught path as a smooth curve through the keyframes, parametrised by λ ∈ [0, N−1].
+
+λ = i + u lies on segment i (keyframe i → i+1). A segment shorter than r_turn is a turn on the
+spot (reference §7.4): position fixed, yaw interpolated. Other segments are cubic Hermite curves
+whose end tangents follow the taught headings (so the desired heading matches the desired
+velocity, as a nonholonomic tracking controller needs) with the curvature in closed form.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from retrace.core.localisation.se2 import Pose, wrap
+
+
+@dataclasses.dataclass(frozen=True)
+class PathSample:
+    """A point of the path: pose, signed curvature (1/m), whether it is a turn on the spot."""
+
+    x_m: float
+    y_m: float
+    yaw_rad: float
+    curvature_1pm: float
+    turning: bool
+    direction: float  # +1 driven forwards in teach, −1 backwards
+    segment: int
+    u: float
+
+
+class TaughtPath:
+    """Keyframe poses (N × 3, taught frame) → geometry queries used by the localiser."""
+
+    def __init__(self, poses: np.ndarray, turning_distance_m: float) -> None:
+        poses = np.asarray(poses, dtype=np.float64)
+        if poses.ndim != 2 or poses.shape[1] != 3 or len(poses) < 2:
+            raise ValueError(f"a path needs at least 2 poses (N × 3), got shape {poses.shape}")
+        if not np.all(np.isfinite(poses)):
+            raise ValueError("path poses must be finite")
+        self.poses = poses
+        self.count = len(poses)
+        self.turning_distance_m = turning_distance_m
+        d = np.diff(poses[:, :2], axis=0)
+        self.chords = np.hypot(d[:, 0], d[:, 1])
+        self.turning = self.chords < turning_distance_m
+        self.yaw_spans = np.array([wrap(b - a) for a, b in zip(poses[:-1, 2], poses[1:, 2], strict=True)])
+        heading = np.stack([np.cos(poses[:-1, 2]), np.sin(poses[:-1, 2])], axis=1)
+        self.directions = np.where(np.sum(d * heading, axis=1) < 0.0, -1.0, 1.0)
+        self._pose_list = [tuple(map(float, p)) for p in poses]
+        self._chord_list = [float(c) for c in self.chords]
+        self._direction_list = [float(v) for v in self.directions]
+        self.arc_lengths = np.array([0.0 if self.turning[i] else self._arc_length(i)
+                                     for i in range(self.count - 1)])
+        self.cumulative_m = np.concatenate([[0.0], np.cumsum(self.arc_lengths)])
+        self.stop_starts = [i for i in range(self.count - 1) if self.turning[i]]
+
+    # ------------------------------------------------------------------ geometry
+    def _hermite(self, i: int, u: float) -> tuple[tuple[float, float], tuple[float, float], tuple[float, float]]:
+        """Position, first and second derivative (per unit u) of segment i's cubic Hermite curve."""
+        x0, y0, t0 = self._pose_list[i]
+        x1, y1, t1 = self._pose_list[i + 1]
+        length = self._chord_list[i] * self._direction_list[i]
+        mx0, my0 = length * math.cos(t0), length * math.sin(t0)
+        mx1, my1 = length * math.cos(t1), length * math.sin(t1)
+        u2, u3 = u * u, u * u * u
+        h = (2 * u3 - 3 * u2 + 1, u3 - 2 * u2 + u, -2 * u3 + 3 * u2, u3 - u2)
+        d = (6 * u2 - 6 * u, 3 * u2 - 4 * u + 1, -6 * u2 + 6 * u, 3 * u2 - 2 * u)
+        dd = (12 * u - 6, 6 * u - 4, -12 * u + 6, 6 * u - 2)
+
+        def combine(w: tuple[float, float, float, float]) -> tuple[float, float]:
+            return (w[0] * x0 + w[1] * mx0 + w[2] * x1 + w[3] * mx1, w[0] * y0 + w[1] * my0 + w[2] * y1 + w[3] * my1)
+
+        return combine(h), combine(d), combine(dd)
+
+    def _arc_length(self, i: int) -> float:
+        us = np.linspace(0.0, 1.0, 17)
+        speeds = [math.hypot(*self._hermite(i, float(u))[1]) for u in us]
+        return float(np.trapezoid(speeds, us)) if hasattr(np, "trapezoid") else float(np.trapz(speeds, us))
+
+    def split(self, lam: float) -> tuple[int, float]:
+        """λ → (segment, u) with λ clamped to [0, N−1]."""
+        lam = min(max(lam, 0.0), self.count - 1.0)
+        i = min(math.floor(lam), self.count - 2)
+        return i, lam - i
+
+    def sample(self, lam: float) -> PathSample:
+        """Pose, curvature and kind of the path at λ."""
+        i, u = self.split(lam)
+        if self.turning[i]:
+            (x0, y0, t0), (x1, y1, _) = self._pose_list[i], self._pose_list[i + 1]
+            yaw = wrap(t0 + u * float(self.yaw_spans[i]))
+            return PathSample(x0 + u * (x1 - x0), y0 + u * (y1 - y0), yaw, 0.0, True, 1.0, i, u)
+        r, d1, d2 = self._hermite(i, u)
+        speed = math.hypot(*d1)
+        direction = float(self.directions[i])
+        if speed < 1e-9:
+            yaw = self._pose_list[i][2]
+            curvature = 0.0
+        else:
+            yaw = math.atan2(d1[1], d1[0]) + (math.pi if direction < 0 else 0.0)
+            curvature = float((d1[0] * d2[1] - d1[1] * d2[0]) / speed**3)
+        return PathSample(r[0], r[1], wrap(yaw), curvature, False, direction, i, u)
+
+    def arc_at(self, lam: float) -> float:
+        """Arc length (m) from the start to λ (turns on the spot add none)."""
+        i, u = self.split(lam)
+        return float(self.cumulative_m[i] + u * self.arc_lengths[i])
+
+    def distance_to_stop(self, lam: float, loop: bool) -> float:
+        """Metres from λ to the next point where the reference must stand still (turn or end)."""
+        i, _ = self.split(lam)
+        here = self.arc_at(lam)
+        for start in self.stop_starts:
+            if start >= i:
+                return max(0.0, float(self.cumulative_m[start]) - here)
+        return math.inf if loop else max(0.0, float(self.cumulative_m[-1]) - here)
+
+    def advance(self, lam: float, metres: float, radians: float, stop_at_turns: bool) -> float:
+        """λ after moving ``metres`` along driving segments and ``radians`` through turns."""
+        lam = min(max(lam, 0.0), self.count - 1.0)
+        for _ in range(self.count + 1):
+            if lam >= self.count - 1.0:
+                return self.count - 1.0
+            i, u = self.split(lam)
+            if self.turning[i]:
+                span = abs(self.yaw_spans[i])
+                if span < 1e-9:
+                    lam = i + 1.0
+                    continue
+                need = (1.0 - u) * span
+                if radians < need:
+                    return i + u + radians / span
+                radians -= need
+                lam = i + 1.0
+            else:
+                length = max(self.arc_lengths[i], 1e-9)
+                need = (1.0 - u) * length
+                if metres < need:
+                    return i + u + metres / length
+                metres -= need
+                lam = i + 1.0
+                if stop_at_turns and lam < self.count - 1 and self.turning[int(lam)]:
+                    return lam
+        return lam
+
+    # ------------------------------------------------------------------ localisation
+    def segment_progress(self, i: int, pose: Pose) -> float:
+        """u of a pose on segment i: projection on the chord, or yaw fraction for a turn."""
+        if self.turning[i]:
+            span = self.yaw_spans[i]
+            if abs(span) < 1e-9:
+                return 1.0
+            return wrap(pose[2] - self.poses[i, 2]) / span
+        a = self.poses[i, :2]
+        ab = self.poses[i + 1, :2] - a
+        return float(((pose[0] - a[0]) * ab[0] + (pose[1] - a[1]) * ab[1]) / (self.chords[i] ** 2))
+
+    def locate(self, pose: Pose, segment: int) -> tuple[int, float, float]:
+        """From a hint segment, the segment and u of ``pose`` (taught frame) and its distance off path.
+
+        Advances while u ≥ 1 (goal reached), steps back while u < 0 on driving segments; u is
+        left unclipped so callers see "before"/"past".
+        """
+        i = min(max(segment, 0), self.count - 2)
+        u = self.segment_progress(i, pose)
+        for _ in range(self.count):
+            if u >= 1.0 and i < self.count - 2:
+                i += 1
+                u = self.segment_progress(i, pose)
+            elif (u < 0.0 and i > 0 and not self.turning[i] and not self.turning[i - 1]
+                  and self.segment_progress(i - 1, pose) < 1.0):
+                i -= 1
+                u = self.segment_progress(i, pose)
+            else:
+                break
+        uc = min(max(u, 0.0), 1.0)
+        a, b = self.poses[i, :2], self.poses[i + 1, :2]
+        nearest = a + uc * (b - a)
+        off = float(math.hypot(pose[0] - nearest[0], pose[1] - nearest[1]))
+        return i, u, off

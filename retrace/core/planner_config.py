@@ -1,0 +1,202 @@
+"""The visual planner's parameters in one typed, frozen dataclass with Table 1's defaults.
+
+Defaults are the SMC paper's Table 1 (Nourizadeh, Milford & Fischer) for the image processing
+system of Dall'Osto et al.: 115 × 44 images, 9 × 9 patches, NCC search ±75 px, ρ̄ = 0.1,
+75° FOV, τ_s = 0.1 m, τ_θ = 5°, K_p = K_θ = 0.01, K_s = 3 (read as the search range SR,
+reference/visual-planner.md §9), 0.35 m/s. Overrides come from a TOML file (a ``[planner]``
+table or top-level keys) and from ``--set key=value`` on the command line, in that order.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import math
+import tomllib
+import typing
+from pathlib import Path
+from typing import Any
+
+
+class ConfigError(ValueError):
+    """An unknown key, a value of the wrong type, or an out-of-range value; says which."""
+
+
+@dataclasses.dataclass(frozen=True)
+class PlannerConfig:
+    """Every parameter of teach and repeat. Image keys are recorded in the route and reused."""
+
+    # Image processing (Table 1)
+    image_width_px: int = 115
+    image_height_px: int = 44
+    patch_size_px: int = 9
+    search_range_px: int = 75  # D: offsets −D … +D
+    correlation_threshold: float = 0.1  # ρ̄
+    fov_deg: float = 75.0
+    crop_top: float = 0.0  # fraction of rows dropped before resizing (forward-looking band)
+    crop_bottom: float = 0.0
+    # Teach (Table 1)
+    keyframe_distance_m: float = 0.1  # τ_s
+    keyframe_angle_deg: float = 5.0  # τ_θ
+    # Repeat corrections (Table 1; per camera frame)
+    path_gain: float = 0.01  # K_p
+    heading_gain: float = 0.01  # K_θ
+    gain_rate_hz: float = 0.0  # 0: gains per frame (paper); > 0: per frame at this rate, scaled by frame interval
+    search_neighbours: int = 3  # K_s: match 2·K_s + 3 keyframes around the next goal
+    turning_ratio: float = 0.5  # segment is a turn on the spot if shorter than ratio · τ_s
+    sequence_frames: int = 5  # frames whose correlations vote for the matched keyframe
+    relocalisation_gain: float = 0.1  # per frame, pulls progress to a confident, distant match
+    relocalisation_margin: float = 0.03  # score lead over the belief keyframe needed to pull
+    # Reference trajectory
+    speed_mps: float = 0.35
+    turn_rate_radps: float = 0.5
+    turn_accel_radps2: float = 1.0
+    accel_mps2: float = 0.5
+    creep_speed_mps: float = 0.03
+    lookahead_m: float = 0.15
+    lookahead_rad: float = 0.3
+    max_omega_radps: float = 2.0
+    # Start, end, lost
+    global_localisation: bool = True
+    min_init_correlation: float = 0.0
+    loop: bool = False
+    lost_correlation: float = 0.2  # below this (best in window) images do not match (smooth noise ≈ 0.15)
+    lost_after_s: float = 3.0
+    recover_frames: int = 5  # consecutive matching frames that end an image/camera ``lost``
+    camera_timeout_s: float = 2.0
+    max_path_deviation_m: float = 1.0
+    max_odometry_speed_mps: float = 5.0  # faster implied motion between messages is rejected
+    finish_tolerance_m: float = 0.05
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            if isinstance(value, float) and not math.isfinite(value):
+                raise ConfigError(f"{f.name} = {value} is not finite")
+        checks = [
+            (self.image_width_px >= 8 and self.image_height_px >= 4, "image size too small"),
+            (self.patch_size_px >= 1 and self.patch_size_px % 2 == 1, "patch_size_px must be odd"),
+            (self.search_range_px >= 0, "search_range_px must be ≥ 0"),
+            (0 < self.fov_deg < 360, "fov_deg must be in (0, 360)"),
+            (0 <= self.crop_top < 1 and 0 <= self.crop_bottom < 1 and self.crop_top + self.crop_bottom < 1,
+             "crop fractions must leave rows"),
+            (self.keyframe_distance_m > 0 and self.keyframe_angle_deg > 0, "keyframe thresholds must be > 0"),
+            (self.search_neighbours >= 1, "search_neighbours must be ≥ 1"),
+            (self.gain_rate_hz >= 0, "gain_rate_hz must be ≥ 0"),
+            (self.sequence_frames >= 1 and self.recover_frames >= 1, "frame counts must be ≥ 1"),
+            (0 < self.speed_mps <= 3.0, "speed_mps must be in (0, 3]"),
+            (self.turn_rate_radps > 0 and self.accel_mps2 > 0 and self.turn_accel_radps2 > 0,
+             "turn rate and accelerations must be > 0"),
+            (0 < self.creep_speed_mps <= self.speed_mps, "creep_speed_mps must be in (0, speed_mps]"),
+            (self.lookahead_m > 0 and self.lookahead_rad > 0, "lookaheads must be > 0"),
+            (self.camera_timeout_s > 0 and self.lost_after_s > 0, "timeouts must be > 0"),
+        ]
+        for ok, why in checks:
+            if not ok:
+                raise ConfigError(why)
+
+    @property
+    def turning_distance_m(self) -> float:
+        """r_turn: keyframe-to-keyframe distance under which a segment is a turn on the spot."""
+        return self.turning_ratio * self.keyframe_distance_m
+
+    def image_keys(self) -> dict[str, Any]:
+        """The parameters that must be the same in teach and repeat (images comparable)."""
+        return {k: getattr(self, k) for k in IMAGE_KEYS}
+
+    def to_dict(self) -> dict[str, Any]:
+        """All parameters as a plain dict (for the route manifest)."""
+        return dataclasses.asdict(self)
+
+    def replace(self, **changes: Any) -> PlannerConfig:
+        """A copy with ``changes`` (validated)."""
+        return from_mapping(changes, self)
+
+
+IMAGE_KEYS = ("image_width_px", "image_height_px", "patch_size_px", "crop_top", "crop_bottom")
+
+
+def _coerce(name: str, tp: Any, value: Any) -> Any:
+    """Convert a TOML/CLI value to the field's type, strictly."""
+    if tp is bool:
+        if isinstance(value, bool):
+            return value
+        if isinstance(value, str) and value.lower() in ("true", "1", "yes", "on", "false", "0", "no", "off"):
+            return value.lower() in ("true", "1", "yes", "on")
+        raise ConfigError(f"{name}: expected true/false, got {value!r}")
+    if tp is int:
+        if isinstance(value, bool):
+            raise ConfigError(f"{name}: expected an integer, got {value!r}")
+        if isinstance(value, int):
+            return value
+        if isinstance(value, float) and value.is_integer():
+            return int(value)
+        if isinstance(value, str):
+            try:
+                return int(value)
+            except ValueError:
+                pass
+        raise ConfigError(f"{name}: expected an integer, got {value!r}")
+    if tp is float:
+        if isinstance(value, bool):
+            raise ConfigError(f"{name}: expected a number, got {value!r}")
+        try:
+            return float(value)
+        except (TypeError, ValueError):
+            raise ConfigError(f"{name}: expected a number, got {value!r}") from None
+    raise ConfigError(f"{name}: unsupported type {tp}")
+
+
+def from_mapping(values: dict[str, Any], base: PlannerConfig | None = None,
+                 ignore_unknown: bool = False) -> PlannerConfig:
+    """``base`` (default: Table 1) with ``values`` applied; unknown keys raise ConfigError."""
+    base = base or PlannerConfig()
+    hints = typing.get_type_hints(PlannerConfig)
+    changes: dict[str, Any] = {}
+    for key, value in values.items():
+        name = key.replace("-", "_")
+        if name not in hints:
+            if ignore_unknown:
+                continue
+            raise ConfigError(f"unknown planner parameter {key!r}")
+        changes[name] = _coerce(name, hints[name], value)
+    return dataclasses.replace(base, **changes)
+
+
+def load_toml(path: str | Path, base: PlannerConfig | None = None) -> PlannerConfig:
+    """Parameters from a TOML file: a ``[planner]`` table, or top-level keys."""
+    try:
+        data = tomllib.loads(Path(path).read_text())
+    except (OSError, tomllib.TOMLDecodeError) as exc:
+        raise ConfigError(f"cannot read planner config {path}: {exc}") from None
+    table = data.get("planner", data)
+    if not isinstance(table, dict):
+        raise ConfigError(f"{path}: [planner] must be a table")
+    return from_mapping(table, base)
+
+
+def add_config_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--config FILE`` and repeatable ``--set KEY=VALUE`` (plus ``--speed`` for the common one)."""
+    group = parser.add_argument_group("planner parameters (Table 1 defaults)")
+    group.add_argument("--config", default=None, metavar="FILE", help="TOML file of planner parameters")
+    group.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                       help="override one parameter, e.g. --set heading_gain=0.005 (repeatable)")
+    group.add_argument("--speed", type=float, default=None, metavar="MPS",
+                       help="commanded speed along the route (default 0.35 m/s)")
+
+
+def config_from_args(args: argparse.Namespace, base: PlannerConfig | None = None) -> PlannerConfig:
+    """Table 1 ← TOML file ← ``--set`` ← ``--speed``."""
+    config = base or PlannerConfig()
+    if getattr(args, "config", None):
+        config = load_toml(args.config, config)
+    pairs: dict[str, str] = {}
+    for item in getattr(args, "set", []) or []:
+        key, sep, value = item.partition("=")
+        if not sep:
+            raise ConfigError(f"--set needs KEY=VALUE, got {item!r}")
+        pairs[key.strip()] = value.strip()
+    config = from_mapping(pairs, config)
+    if getattr(args, "speed", None) is not None:
+        config = from_mapping({"speed_mps": args.speed}, config)
+    return config

@@ -1,0 +1,1 @@
+"""The planner process (kind ``planner``): ``retrace teach ROUTE`` and ``retrace repeat ROUTE``."""

@@ -1,0 +1,138 @@
+"""``retrace repeat ROUTE``: localise along a taught route and publish the controller's reference.
+
+Subscribes ``odom`` (every message, in order) and ``camera/image`` (latest only). Publishes
+``planner/reference`` once per odometry message, stamped with its stamp; ``planner/correction``
+per camera frame; ``planner/state`` on change (repeating, lost, finished, with the reason).
+When lost or finished the reference has ``stop`` set. The core is
+:class:`retrace.core.localisation.RepeatLocaliser`; this module only wires it to the bus.
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import sys
+
+from retrace import messages
+from retrace.bus import keys
+from retrace.core.localisation import CorrectionResult, ReferenceSample, RepeatLocaliser
+from retrace.core.planner_config import ConfigError, add_config_arguments, config_from_args
+from retrace.processes.planner.frames import FrameError, decode_frame
+from retrace.route.bank import normalise_frame, prepare_route
+from retrace.route.format import RouteError, load_route
+from retrace.runtime.process import ProcessRuntime, add_process_arguments
+
+#: Odometry messages kept while the loop is busy (50 Hz × 20 s).
+ODOM_QUEUE = 1000
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Options of ``retrace repeat``."""
+    parser = argparse.ArgumentParser(prog="retrace repeat", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("route", help="route folder made by `retrace teach`")
+    parser.add_argument("--loop", action="store_true", help="start again at keyframe 0 at the end")
+    add_config_arguments(parser)
+    add_process_arguments(parser, default_name="repeat")
+    return parser
+
+
+def _reference_message(seq: int, stamp_ns: int, s: ReferenceSample) -> messages.Reference:
+    return messages.Reference(seq, stamp_ns, "odom", s.x_m, s.y_m, s.yaw_rad, s.vx_mps, s.omega_radps,
+                              s.ax_mps2, s.alpha_radps2, s.route_index, s.progress, s.stop)
+
+
+def _correction_message(seq: int, c: CorrectionResult) -> messages.Correction:
+    return messages.Correction(seq, c.stamp_ns, "odom", c.heading_correction_rad, c.along_path_correction_m,
+                               c.matched_keyframe, c.keyframe_indices, c.offsets_px, c.correlations)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Repeat until stopped; exit 1 with a reason for a route that cannot be used."""
+    args = build_parser().parse_args(argv)
+    try:
+        config = config_from_args(args)
+        if args.loop:
+            config = config.replace(loop=True)
+        route = load_route(args.route)
+        config = config.replace(**route.config.image_keys())  # images must be comparable with the route's
+        poses, bank = prepare_route(route, config)
+    except (ConfigError, RouteError) as exc:
+        print(f"retrace repeat: {exc}", file=sys.stderr)
+        return 1
+    runtime = ProcessRuntime("planner", args)
+    log = runtime.log
+    for warning in route.warnings:
+        log.warning("route %s: %s", route.path, warning)
+    localiser = RepeatLocaliser(poses, bank, config)
+    camera_size = route.camera_size
+    ref_pub = runtime.bus.publisher(keys.PLANNER_REFERENCE, messages.Reference, command=True)
+    corr_pub = runtime.bus.publisher(keys.PLANNER_CORRECTION, messages.Correction)
+    state_pub = runtime.bus.publisher(keys.PLANNER_STATE, messages.PlannerState)
+    odoms: collections.deque[messages.WheelOdometry] = collections.deque(maxlen=ODOM_QUEUE)
+    runtime.bus.subscribe(keys.ODOM, messages.WheelOdometry, odoms.append)
+    camera = runtime.bus.latest(keys.CAMERA_IMAGE, messages.Image)
+
+    def publish_changes() -> None:
+        for change in localiser.pop_changes():
+            log.info("planner %s: %s", change.state, change.reason)
+            runtime.state = change.state
+            state_pub.put(messages.PlannerState(
+                state_pub.next_seq(), localiser.odom_stamp_ns or runtime.now_ns(), "", change.state,
+                str(route.path), change.reason, localiser.belief_keyframe, localiser.count))
+
+    def handle_odometry(odom: messages.WheelOdometry) -> None:
+        sample = localiser.on_odometry(odom.stamp_ns, (odom.x_m, odom.y_m, odom.yaw_rad))
+        if sample is None:
+            runtime.counters.add("odometry_rejected")
+            return
+        ref_pub.put(_reference_message(ref_pub.next_seq(), odom.stamp_ns, sample))
+        publish_changes()
+
+    def handle_image(image: messages.Image) -> None:
+        if (image.width, image.height) != camera_size:
+            runtime.counters.add("image_rejected")
+            log.warning("camera frame %dx%d differs from the route's %dx%d: rejected",
+                        image.width, image.height, *camera_size)
+            return
+        try:
+            frame = normalise_frame(decode_frame(image), config)
+        except (FrameError, ValueError) as exc:
+            runtime.counters.add("image_rejected")
+            log.warning("camera frame %d rejected: %s", image.seq, exc)
+            return
+        result = localiser.on_image(image.stamp_ns, frame)
+        if result is not None:
+            corr_pub.put(_correction_message(corr_pub.next_seq(), result))
+            runtime.info["matched_keyframe"] = str(result.matched_keyframe)
+        publish_changes()
+
+    runtime.state = localiser.state
+    state_pub.put(messages.PlannerState(state_pub.next_seq(), runtime.now_ns(), "", localiser.state,
+                                        str(route.path), localiser.reason, -1, localiser.count))
+    log.info("repeating route %s: %d keyframes, %.2f m/s", route.path, localiser.count, config.speed_mps)
+    try:
+        while not runtime.stop_event.is_set():
+            image = camera.take(0.005)
+            batch = []
+            while odoms:
+                batch.append(odoms.popleft())
+            # Handle events in stamp order: odometry before the frame, the frame, then the rest.
+            for odom in batch:
+                if image is not None and odom.stamp_ns > image.stamp_ns:
+                    handle_image(image)
+                    image = None
+                handle_odometry(odom)
+            if image is not None:
+                handle_image(image)
+            runtime.info["progress"] = f"{localiser.progress_lambda:.2f}"
+            for reason, count in localiser.rejected.items():
+                runtime.info[f"rejected_{reason}"] = str(count)
+    finally:
+        try:
+            state_pub.put(messages.PlannerState(state_pub.next_seq(), runtime.now_ns(), "", "idle",
+                                                str(route.path), "repeat stopped", localiser.belief_keyframe,
+                                                localiser.count))
+        finally:
+            runtime.close()
+    return 0

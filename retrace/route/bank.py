@@ -1,0 +1,27 @@
+"""A route's keyframe images preprocessed and prepared for matching (once, at repeat start)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from retrace.core.planner_config import PlannerConfig
+from retrace.core.vision.ncc import PreparedReference, prepare_reference
+from retrace.core.vision.preprocess import preprocess
+from retrace.route.format import Route, RouteError
+
+
+def normalise_frame(image: np.ndarray, config: PlannerConfig) -> np.ndarray:
+    """A camera frame → the planner's patch-normalised W × H image (route image parameters)."""
+    return preprocess(image, config.image_width_px, config.image_height_px, config.patch_size_px,
+                      config.crop_top, config.crop_bottom)
+
+
+def prepare_route(route: Route, config: PlannerConfig) -> tuple[np.ndarray, PreparedReference]:
+    """(N × 3 poses, prepared bank) of a route; image parameters must be the route's."""
+    if len(route.keyframes) < 2:
+        raise RouteError(f"{route.path}: {len(route.keyframes)} keyframe(s); a route needs at least 2")
+    if config.image_keys() != route.config.image_keys():
+        raise RouteError(f"{route.path}: taught with image parameters {route.config.image_keys()}, "
+                         f"repeat asked for {config.image_keys()}")
+    images = np.stack([normalise_frame(image, config) for image in route.images()])
+    return route.poses, prepare_reference(images, config.search_range_px)

@@ -1,0 +1,157 @@
+"""Planner config (Table 1 defaults, TOML, CLI) and the route format (crash safety, validation)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from retrace.core.planner_config import (
+    ConfigError,
+    PlannerConfig,
+    add_config_arguments,
+    config_from_args,
+    load_toml,
+)
+from retrace.route import RouteError, RouteWriter, load_route
+from retrace.route.bank import prepare_route
+from retrace.route.info import draw, summarise
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def test_defaults_are_table_1() -> None:
+    c = PlannerConfig()
+    assert (c.image_width_px, c.image_height_px, c.patch_size_px, c.search_range_px) == (115, 44, 9, 75)
+    assert (c.correlation_threshold, c.fov_deg, c.keyframe_distance_m, c.keyframe_angle_deg) == (0.1, 75.0, 0.1, 5.0)
+    assert (c.path_gain, c.heading_gain, c.search_neighbours, c.speed_mps) == (0.01, 0.01, 3, 0.35)
+
+
+def test_toml_then_cli_overrides(tmp_path: Path) -> None:
+    toml = tmp_path / "p.toml"
+    toml.write_text("[planner]\nheading_gain = 0.005\nsearch_neighbours = 2\nspeed_mps = 0.5\n")
+    parser = argparse.ArgumentParser()
+    add_config_arguments(parser)
+    args = parser.parse_args(["--config", str(toml), "--set", "search_neighbours=4", "--speed", "0.6",
+                              "--set", "loop=true"])
+    c = config_from_args(args)
+    assert (c.heading_gain, c.search_neighbours, c.speed_mps, c.loop) == (0.005, 4, 0.6, True)
+    assert load_toml(toml).speed_mps == 0.5
+
+
+@pytest.mark.parametrize("item", ["nonsense=1", "search_neighbours=two", "speed_mps=-1", "patch_size_px=8",
+                                  "loop=maybe", "no_equals_sign"])
+def test_bad_overrides_are_clear_errors(item: str) -> None:
+    parser = argparse.ArgumentParser()
+    add_config_arguments(parser)
+    with pytest.raises(ConfigError):
+        config_from_args(parser.parse_args(["--set", item]))
+
+
+def frame(i: int) -> np.ndarray:
+    rng = np.random.default_rng(i)
+    return rng.integers(0, 256, (60, 80, 3)).astype(np.uint8)
+
+
+def write_route(path: Path, n: int = 6) -> None:
+    with RouteWriter(path, PlannerConfig(keyframe_distance_m=0.2)) as w:
+        for i in range(n):
+            w.append(i * 10**8, (0.2 * i, 0.01 * i, 0.02 * i), frame(i))
+
+
+def test_route_round_trip_records_parameters(tmp_path: Path) -> None:
+    write_route(tmp_path / "r")
+    route = load_route(tmp_path / "r")
+    assert len(route.keyframes) == 6 and route.warnings == []
+    assert route.config.keyframe_distance_m == 0.2
+    assert np.allclose(route.poses[3], (0.6, 0.03, 0.06))
+    assert np.array_equal(route.read_image(route.keyframes[2]), frame(2))
+    _poses, bank = prepare_route(route, route.config)
+    assert len(bank) == 6 and bank.width == 115
+    with pytest.raises(RouteError, match="image parameters"):
+        prepare_route(route, route.config.replace(crop_top=0.2))
+
+
+def test_existing_route_is_not_overwritten(tmp_path: Path) -> None:
+    write_route(tmp_path / "r")
+    with pytest.raises(RouteError, match="already exists"):
+        RouteWriter(tmp_path / "r", PlannerConfig())
+
+
+def test_torn_last_line_is_ignored_with_a_warning(tmp_path: Path) -> None:
+    write_route(tmp_path / "r")
+    index = tmp_path / "r" / "keyframes.jsonl"
+    index.write_bytes(index.read_bytes() + b'{"index": 6, "stamp_ns": 6000, "x_m": 1.')
+    route = load_route(tmp_path / "r")
+    assert len(route.keyframes) == 6 and "truncated" in route.warnings[0]
+
+
+@pytest.mark.parametrize("damage, message", [
+    ("manifest_missing", "not a retrace route"),
+    ("manifest_foreign", "not a retrace route"),
+    ("manifest_garbage", "unreadable manifest"),
+    ("version", "format version"),
+    ("middle_line", "not JSON"),
+    ("out_of_order", "out of order"),
+    ("nan_pose", "not a finite number"),
+    ("image_missing", "missing"),
+    ("escape_path", "not inside"),
+])
+def test_corrupt_routes_are_clear_errors(tmp_path: Path, damage: str, message: str) -> None:
+    root = tmp_path / "r"
+    write_route(root)
+    manifest, index = root / "manifest.json", root / "keyframes.jsonl"
+    lines = index.read_text().splitlines()
+    if damage == "manifest_missing":
+        manifest.unlink()
+    elif damage == "manifest_foreign":
+        manifest.write_text(json.dumps({"format": "teach-repeat-qvpr", "version": 1}))
+    elif damage == "manifest_garbage":
+        manifest.write_bytes(b"\x00\xff{")
+    elif damage == "version":
+        manifest.write_text(manifest.read_text().replace('"version": 1', '"version": 99'))
+    elif damage == "middle_line":
+        lines[2] = lines[2][:20]
+    elif damage == "out_of_order":
+        lines[2], lines[3] = lines[3], lines[2]
+    elif damage == "nan_pose":
+        lines[1] = lines[1].replace('"x_m": 0.2', '"x_m": NaN')
+    elif damage == "image_missing":
+        (root / "images" / "000004.png").unlink()
+    elif damage == "escape_path":
+        lines[1] = lines[1].replace("images/000001.png", "../../etc/passwd")
+    index.write_text("\n".join(lines) + "\n")
+    with pytest.raises(RouteError, match=message):
+        load_route(root)
+
+
+def test_corrupt_image_is_detected_by_checksum(tmp_path: Path) -> None:
+    write_route(tmp_path / "r")
+    png = tmp_path / "r" / "images" / "000003.png"
+    data = bytearray(png.read_bytes())
+    data[len(data) // 2] ^= 0xFF
+    png.write_bytes(bytes(data))
+    route = load_route(tmp_path / "r")
+    with pytest.raises(RouteError, match="corrupt"):
+        route.images()
+
+
+def test_route_info_summary_png_and_cli(tmp_path: Path) -> None:
+    write_route(tmp_path / "r")
+    s = summarise(load_route(tmp_path / "r"))
+    assert s["keyframes"] == 6 and s["length_m"] == pytest.approx(1.0, abs=0.01)
+    out = draw(load_route(tmp_path / "r"), tmp_path / "r.png")
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    cli = subprocess.run([sys.executable, "-m", "retrace", "route", "info", str(tmp_path / "r"), "--json",
+                          "--png", str(tmp_path / "cli.png")], capture_output=True, text=True, cwd=ROOT, timeout=60)
+    assert cli.returncode == 0, cli.stderr
+    assert json.loads(cli.stdout)["keyframes"] == 6 and (tmp_path / "cli.png").stat().st_size > 1000
+    (tmp_path / "r" / "manifest.json").unlink()
+    bad = subprocess.run([sys.executable, "-m", "retrace", "route", "info", str(tmp_path / "r")],
+                         capture_output=True, text=True, cwd=ROOT, timeout=60)
+    assert bad.returncode == 1 and "not a retrace route" in bad.stderr and "Traceback" not in bad.stderr

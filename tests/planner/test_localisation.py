@@ -1,0 +1,248 @@
+"""Localiser core: Dall'Osto's worked examples, path geometry, reference sampling, state machine."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from retrace.core.localisation import LOST, REPEATING, RepeatLocaliser, TaughtPath, corrections
+from retrace.core.localisation.keyframes import keyframe_due
+from retrace.core.localisation.reference import ReferenceState, advance_reference
+from retrace.core.planner_config import PlannerConfig
+from retrace.core.vision import offset_to_rad, patch_normalise, prepare_reference
+
+STEP_NS = 20_000_000  # 50 Hz odometry
+
+
+def test_heading_correction_worked_example() -> None:
+    d_prev, d_next = offset_to_rad(3, 75, 115), offset_to_rad(5, 75, 115)
+    rc = corrections.heading_correction(d_prev, d_next, 0.5, 0.5, 0.25, 0.01, 0.1, turning=False)
+    assert (0.75 * d_prev + 0.25 * d_next) == pytest.approx(0.0398390, abs=1e-7)
+    assert rc == pytest.approx(3.98390e-4, abs=1e-9)
+    assert corrections.heading_correction(d_prev, d_next, 0.5, 0.5, 0.25, 0.01, 0.1, turning=True) == 0.0
+    assert corrections.heading_correction(d_prev, d_next, 0.05, 0.09, 0.25, 0.01, 0.1, turning=False) == 0.0
+    assert corrections.heading_correction(d_prev, d_next, 0.5, 0.5, 1.2, 0.01, 0.1, turning=False) == 0.0
+
+
+def test_along_path_worked_examples() -> None:
+    n = 5
+    rhos = {n - 2: 0.1, n - 1: 0.3, n: 0.5, n + 1: 0.2}
+    pos = corrections.along_path_position(n, 20, 1, rhos, 0.5, 0.1)
+    assert pos == pytest.approx(0.357143, abs=1e-6)
+    assert corrections.along_path_correction(pos, 0.2, 0.01) == pytest.approx(-7.142857e-4, abs=1e-9)
+    # Weights for SR = 1 are −1.5 … 1.5: all weight on n+1 gives 1.5 − (u − 0.5).
+    assert corrections.along_path_position(n, 20, 1, {n + 1: 0.9}, 0.5, 0.1) == pytest.approx(1.5)
+    assert corrections.along_path_position(n, 20, 1, {n - 2: 0.9}, 0.5, 0.1) == pytest.approx(-1.5)
+    assert corrections.along_path_position(n, 20, 1, {n + 2: 0.9}, 0.5, 0.1) is None  # n+SR+1 is not used
+    assert corrections.along_path_position(n, 20, 1, {n: 0.05}, 0.2, 0.1) is None  # nothing recognised: skip
+    assert corrections.reduced_search_range(1, 20, 3) == 0 and corrections.reduced_search_range(18, 20, 3) == 1
+
+
+def test_keyframe_rule_is_strict_or() -> None:
+    assert keyframe_due(None, (0, 0, 0), 0.1, 5.0)
+    assert not keyframe_due((0, 0, 0), (0.0999, 0, math.radians(4.9)), 0.1, 5.0)
+    assert keyframe_due((0, 0, 0), (0.1001, 0, 0), 0.1, 5.0)
+    assert keyframe_due((0, 0, 0), (0, 0, math.radians(5.1)), 0.1, 5.0)
+    assert keyframe_due((1, 1, math.pi / 2), (1, 1.11, math.pi / 2), 0.1, 5.0)
+
+
+def arc_route(radius: float = 1.0, n: int = 20) -> np.ndarray:
+    a = np.linspace(0, math.pi / 2, n)
+    return np.stack([radius * np.sin(a), radius * (1 - np.cos(a)), a], axis=1)
+
+
+def test_path_geometry_on_an_arc() -> None:
+    path = TaughtPath(arc_route(), 0.05)
+    s = path.sample(7.5)
+    assert s.curvature_1pm == pytest.approx(1.0, rel=0.02)
+    assert math.hypot(s.x_m, s.y_m - 1.0) == pytest.approx(1.0, abs=1e-3)
+    assert path.cumulative_m[-1] == pytest.approx(math.pi / 2, rel=1e-3)
+    seg, u, off = path.locate((0.5, 0.05, 0.3), 0)
+    nearest = np.array([0.5, 0.05 - 1.0]) / math.hypot(0.5, 0.05 - 1.0)  # on the circle about (0, 1)
+    assert off < 0.1 and 0 <= u < 1 and abs(path.sample(seg + u).x_m - nearest[0]) < 0.01
+
+
+def turn_route() -> np.ndarray:
+    straight = [(0.1 * i, 0.0, 0.0) for i in range(6)]
+    turn = [(0.5, 0.0, math.radians(5 * k)) for k in range(1, 19)]  # 90° on the spot
+    on = [(0.5, 0.1 * i, math.pi / 2) for i in range(1, 6)]
+    return np.array(straight + turn + on)
+
+
+def run_reference(path: TaughtPath, cfg: PlannerConfig, robot_follows: bool, steps: int = 2000) -> list:
+    state, out, robot = ReferenceState(0.0, 0.0, 0), [], 0.0
+    for k in range(1, steps):
+        state, sample = advance_reference(path, state, k * STEP_NS, robot, cfg)
+        out.append((state.sigma, sample))
+        if robot_follows:
+            robot = max(robot, state.sigma - 0.05)
+    return out
+
+
+def test_reference_speeds_turns_on_the_spot_and_continuity() -> None:
+    cfg = PlannerConfig()
+    path = TaughtPath(turn_route(), cfg.turning_distance_m)
+    assert path.turning.sum() == 18
+    out = run_reference(path, cfg, robot_follows=True)
+    v = np.array([s.vx_mps for _, s in out])
+    w = np.array([s.omega_radps for _, s in out])
+    a = np.array([s.ax_mps2 for _, s in out])
+    turning = np.array([path.turning[path.split(sig)[0]] and sig < path.count - 1 for sig, _ in out])
+    alpha = np.array([s.alpha_radps2 for _, s in out])
+    # Within the limit up to the discretisation of the last braking step (one sample).
+    assert v.max() <= cfg.speed_mps + 1e-9 and np.abs(a).max() <= 1.5 * cfg.accel_mps2
+    assert np.all(v[turning] == 0.0) and np.all(w[turning] >= 0) and np.mean(w[turning] > 0) > 0.95  # CCW, v = 0
+    assert w.max() <= cfg.turn_rate_radps + 1e-9 and np.abs(alpha).max() <= 1.5 * cfg.turn_accel_radps2
+    # ω integrates to the taught 90° turn.
+    assert np.sum(w[turning]) * STEP_NS * 1e-9 == pytest.approx(math.pi / 2, abs=0.05)
+    assert np.all(np.abs(w[~turning]) < 1e-6)  # straight driving segments
+    pos = np.array([(s.x_m, s.y_m) for _, s in out])
+    assert np.max(np.hypot(*np.diff(pos, axis=0).T)) <= cfg.speed_mps * STEP_NS * 1e-9 + 1e-3
+    assert out[-1][1].vx_mps == 0.0 and out[-1][0] == pytest.approx(path.count - 1)
+
+
+def test_reference_waits_for_a_robot_that_does_not_move() -> None:
+    cfg = PlannerConfig()
+    path = TaughtPath(np.array([(0.1 * i, 0.0, 0.0) for i in range(30)]), cfg.turning_distance_m)
+    out = run_reference(path, cfg, robot_follows=False, steps=500)
+    assert max(sig for sig, _ in out) * 0.1 <= cfg.lookahead_m + 1e-9
+
+
+def test_reference_curvature_gives_omega() -> None:
+    cfg = PlannerConfig(speed_mps=0.3)
+    path = TaughtPath(arc_route(), cfg.turning_distance_m)
+    out = run_reference(path, cfg, robot_follows=True, steps=400)
+    mid = [s for sig, s in out if 5 < sig < 15 and abs(s.vx_mps - 0.3) < 1e-9]
+    assert mid and all(s.omega_radps == pytest.approx(0.3, rel=0.05) for s in mid)
+    assert all(abs(s.alpha_radps2) < 1.0 for _, s in out)
+
+
+# ----------------------------------------------------------------------- state machine
+def textured_route(n: int = 20) -> tuple[np.ndarray, np.ndarray, list[np.ndarray]]:
+    rng = np.random.default_rng(9)
+    images = [patch_normalise(rng.integers(0, 256, (44, 115)).astype(np.uint8)) for _ in range(n)]
+    poses = np.array([(0.1 * i, 0.0, 0.0) for i in range(n)])
+    return poses, np.stack(images), images
+
+
+def make_localiser(**kw: object) -> tuple[RepeatLocaliser, list[np.ndarray]]:
+    poses, stack, images = textured_route()
+    cfg = PlannerConfig(**kw)  # type: ignore[arg-type]
+    return RepeatLocaliser(poses, prepare_reference(stack, cfg.search_range_px), cfg), images
+
+
+def test_global_localisation_starts_at_the_matching_keyframe() -> None:
+    loc, images = make_localiser()
+    assert loc.on_odometry(STEP_NS, (5.0, 2.0, 1.0)).stop  # idle: stop at the current pose
+    loc.on_image(STEP_NS + 1, images[12])
+    assert loc.state == REPEATING and loc.segment in (11, 12)
+    ref = loc.on_odometry(2 * STEP_NS, (5.0, 2.0, 1.0))
+    assert not ref.stop and math.hypot(ref.x_m - 5.0, ref.y_m - 2.0) < 0.2  # in the odometry frame
+    assert loc.pop_changes()[0].state == REPEATING
+
+
+def test_garbage_images_lead_to_lost_and_stop() -> None:
+    loc, images = make_localiser(lost_after_s=1.0)
+    loc.on_odometry(STEP_NS, (0.0, 0.0, 0.0))
+    loc.on_image(STEP_NS + 1, images[0])
+    rng = np.random.default_rng(1)
+    t = STEP_NS
+    for k in range(200):
+        t += STEP_NS
+        ref = loc.on_odometry(t, (0.0, 0.0, 0.0))
+        if k % 4 == 0:
+            loc.on_image(t + 1, patch_normalise(rng.integers(0, 256, (44, 115)).astype(np.uint8)))
+    assert loc.state == LOST and "do not match" in loc.reason and ref.stop and ref.vx_mps == 0.0
+    # Matching images again: back to repeating only after recover_frames good frames in a row.
+    states = []
+    for _k in range(loc.config.recover_frames + 1):
+        t += STEP_NS
+        loc.on_odometry(t, (0.0, 0.0, 0.0))
+        loc.on_image(t + 1, images[0])
+        states.append(loc.state)
+    assert states[: loc.config.recover_frames - 1] == [LOST] * (loc.config.recover_frames - 1)
+    assert states[-1] == REPEATING and not loc.on_odometry(t + STEP_NS, (0.0, 0.0, 0.0)).stop
+
+
+def test_camera_stop_and_off_path_and_bad_input() -> None:
+    loc, images = make_localiser(camera_timeout_s=0.5)
+    loc.on_odometry(STEP_NS, (0.0, 0.0, 0.0))
+    loc.on_image(STEP_NS + 1, images[0])
+    assert loc.on_odometry(STEP_NS, (0.0, 0.0, 0.0)) is None  # same stamp: out of order
+    assert loc.on_odometry(2 * STEP_NS, (50.0, 0.0, 0.0)) is None  # a jump no robot makes
+    assert loc.on_odometry(3 * STEP_NS, (float("nan"), 0.0, 0.0)) is None
+    assert loc.on_image(STEP_NS, images[1]) is None  # frame older than the last
+    assert loc.on_image(4 * STEP_NS, np.zeros((40, 115))) is None  # wrong size
+    assert loc.rejected["odometry_out_of_order"] == 1 and loc.rejected["image_bad_shape"] == 1
+    t = 3 * STEP_NS
+    while loc.state == REPEATING and t < 100 * STEP_NS:
+        t += STEP_NS
+        loc.on_odometry(t, (0.0, 0.0, 0.0))
+    assert loc.state == LOST and "camera stopped" in loc.reason
+    loc2, images2 = make_localiser()
+    loc2.on_odometry(STEP_NS, (0.0, 0.0, 0.0))
+    loc2.on_image(STEP_NS + 1, images2[0])
+    y, t = 0.0, STEP_NS
+    while loc2.state == REPEATING and y < 3.0:
+        t, y = t + STEP_NS, y + 0.02
+        loc2.on_odometry(t, (0.0, y, 0.0))
+        loc2.on_image(t + 1, images2[0])
+    assert loc2.state == LOST and "off the route" in loc2.reason
+
+
+def test_same_inputs_give_the_same_outputs() -> None:
+    def run() -> list[tuple[float, ...]]:
+        loc, images = make_localiser()
+        out = []
+        for k in range(1, 300):
+            ref = loc.on_odometry(k * STEP_NS, (0.004 * k, 0.0, 0.0))
+            if k % 3 == 0:
+                loc.on_image(k * STEP_NS + 1, np.roll(images[min(19, k // 25)], 2, axis=1))
+            out.append((ref.x_m, ref.y_m, ref.yaw_rad, ref.vx_mps, ref.omega_radps, ref.progress))
+        return out
+
+    assert run() == run()
+
+
+def test_loop_route_wraps_to_the_start_instead_of_finishing() -> None:
+    angles = np.linspace(0.0, 2 * math.pi, 41)[:-1]
+    poses = np.stack([np.sin(angles), 1 - np.cos(angles), angles], axis=1)  # a 1 m circle, CCW
+    rng = np.random.default_rng(4)
+    images = np.stack([patch_normalise(rng.integers(0, 256, (44, 115)).astype(np.uint8)) for _ in poses])
+    cfg = PlannerConfig(loop=True, global_localisation=False, path_gain=0.0, heading_gain=0.0,
+                        relocalisation_gain=0.0, lost_after_s=1e3)
+    loc = RepeatLocaliser(poses, prepare_reference(images, cfg.search_range_px), cfg)
+    loc.on_odometry(STEP_NS, (0.0, 0.0, 0.0))
+    loc.on_image(STEP_NS + 1, images[0])
+    segments, t = [], STEP_NS
+    for k in range(1, 1500):  # drive 1.4 turns at 0.3 m/s
+        t += STEP_NS
+        a = 0.006 * k
+        loc.on_odometry(t, (math.sin(a), 1 - math.cos(a), a))
+        if k % 5 == 0:
+            loc.on_image(t + 1, images[0])
+        segments.append(loc.segment)
+    assert loc.state == REPEATING
+    wraps = [i for i in range(1, len(segments)) if segments[i] < segments[i - 1] - 30]
+    assert len(wraps) == 1 and max(segments) >= 37  # went round once and started again
+    assert 14 <= segments[-1] <= 20  # 0.43 of a turn into the second lap (40 segments a lap)
+
+
+def test_gains_per_second_scale_with_the_frame_interval() -> None:
+    def first_heading_correction(**kw: object) -> float:
+        loc, images = make_localiser(global_localisation=False, **kw)
+        loc.on_odometry(STEP_NS, (0.0, 0.0, 0.0))
+        loc.on_image(STEP_NS + 1, images[0])
+        t = STEP_NS + 1
+        for _frame in range(3):
+            loc.on_odometry(t + 10, (0.0, 0.0, 0.0))  # at keyframe 0: u = 0, Δθ = δ_0
+            t += 66_666_667  # 15 Hz camera
+            result = loc.on_image(t, np.roll(images[0], -3, axis=1))  # content moved left: steer left
+        assert result is not None
+        return result.heading_correction_rad
+
+    per_frame = first_heading_correction()
+    per_second = first_heading_correction(gain_rate_hz=30.0)
+    assert per_frame > 0 and per_second == pytest.approx(2 * per_frame, rel=0.02)

@@ -1,0 +1,51 @@
+"""Closed loop in the simulator: teach by a scripted drive, repeat from a 0.3 m / 10° offset with
+10 % odometry scale error; the planner's corrections must bring the robot back onto the path.
+
+In process (no processes): retrace.sim renders the camera and moves the robot, the planner
+core localises and publishes references, the paper's SMC (retrace.core.control) tracks them.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from retrace.core.planner_config import PlannerConfig
+from tests.planner.sim_scenario import Taught, repeat, teach
+
+
+@pytest.fixture(scope="module")
+def taught() -> Taught:
+    return teach()
+
+
+@pytest.mark.parametrize("odom_scale, side", [(1.1, +1.0), (0.9, -1.0)])
+def test_repeat_converges_from_offset_with_corrupted_odometry(taught: Taught, odom_scale: float,
+                                                              side: float) -> None:
+    run = repeat(taught, PlannerConfig(), odom_scale=odom_scale, lateral_m=0.3 * side, yaw_deg=10.0 * side)
+    n = len(run.cross_track_m)
+    print(f"\nscale {odom_scale} side {side:+.0f}: cross-track start {run.cross_track_m[0]:.3f} "
+          f"max {run.cross_track_m.max():.3f} last quarter {run.cross_track_m[3 * n // 4:].mean():.3f} "
+          f"end {run.cross_track_m[-1]:.3f} m; along-path error end {run.along_error_m[-1]:+.3f} m; "
+          f"Σ heading corrections first 3 s {run.heading_corrections[:90].sum():+.4f} rad, "
+          f"Σ along-path corrections {run.along_corrections.sum():+.3f} m")
+    assert run.final_state == "finished"
+    assert run.cross_track_m[0] == pytest.approx(0.3, abs=0.02)
+    assert run.cross_track_m[3 * n // 4:].mean() < 0.12 and run.cross_track_m[-1] < 0.1
+    # Heading: left of the path and yawed left (side +1) → rotate the path clockwise (rc < 0), and
+    # the mirror image the other way. Flipping the sign of K_θ fails this and the convergence above.
+    assert np.sign(run.heading_corrections[:90].sum()) == -side
+    # Along-path: odometry over-reading (×1.1) makes the belief run ahead, so the images pull it
+    # back (negative corrections); under-reading (×0.9) the other way.
+    assert np.sign(run.along_corrections.sum()) == (-1.0 if odom_scale > 1 else 1.0)
+    assert abs(run.along_error_m[-1]) < 0.5 * 0.1 * 9.0  # better than half the odometry scale error
+
+
+def test_repeat_started_mid_route_localises_globally_and_finishes(taught: Taught) -> None:
+    start_sample = len(taught.truth) // 2  # half-way along the taught drive
+    run = repeat(taught, PlannerConfig(), odom_scale=1.0, lateral_m=0.0, yaw_deg=0.0, duration_s=25.0,
+                 start_sample=start_sample)
+    print(f"\nmid-route start: keyframe {run.start_keyframe_truth} nearest, planner started on segment "
+          f"{run.start_segment}; cross-track max {run.cross_track_m.max():.3f} m")
+    assert abs(run.start_segment - run.start_keyframe_truth) <= 1
+    assert run.final_state == "finished" and run.cross_track_m.max() < 0.15
