@@ -12,6 +12,7 @@ import time
 from pathlib import Path
 
 from retrace.demo.pipeline import DemoOptions
+from retrace.runtime.process import exit_on_sigterm
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -34,6 +35,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     """Teach, repeat, evaluate; exit 0 if the repeat succeeded."""
     args = build_parser().parse_args(argv)
+    exit_on_sigterm()
     from retrace.demo.evaluation import evaluate_demo, write_json
     from retrace.demo.pipeline import repeat, teach
     from retrace.route.format import load_route

@@ -11,6 +11,7 @@ import time
 from pathlib import Path
 
 from retrace.demo.sweep import paper_cases, run_sweep, write_results
+from retrace.runtime.process import exit_on_sigterm
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -28,6 +29,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     """Run the sweep and print its table."""
     args = build_parser().parse_args(argv)
+    exit_on_sigterm()
     out = Path(args.out or f"runs/eval-{time.strftime('%Y%m%d-%H%M%S')}")
     t0 = time.monotonic()
 

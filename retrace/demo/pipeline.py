@@ -27,6 +27,7 @@ from retrace import messages
 from retrace.bus import keys
 from retrace.bus.config import BusConfig
 from retrace.bus.session import Bus
+from retrace.launch.supervisor import die_with_parent
 
 
 @dataclasses.dataclass(frozen=True)
@@ -67,7 +68,7 @@ class Phase:
         """Start ``retrace ARGS`` with its output in ``logs/<phase>-<label>.log``."""
         log = (self.run_dir / "logs" / f"{self.name}-{label}.log").open("wb")
         proc = subprocess.Popen([sys.executable, "-m", "retrace", *args, "--sim-time"], env=self.env,
-                                stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+                                stdout=log, stderr=subprocess.STDOUT, preexec_fn=die_with_parent)
         self.children.append((label, proc, log))
         return proc
 
@@ -212,7 +213,10 @@ def repeat(opts: DemoOptions, route_dir: Path, progress: ProgressFn, name: str =
         for law in ("smc", "baseline"):
             phase.start(f"controller-{law}", "controller", "--law", law, "--name", law,
                         "--max-speed-mps", str(opts.speed_mps))
-        phase.start("planner", "repeat", str(route_dir), "--speed", str(opts.speed_mps), *opts.planner_args)
+        # The demo starts the repeat where the teach run started, and the built-in route passes
+        # the start again at its end: start at keyframe 0 rather than globally (ambiguous there).
+        phase.start("planner", "repeat", str(route_dir), "--speed", str(opts.speed_mps),
+                    "--set", "global_localisation=false", *opts.planner_args)
         _wait(lambda: _select(env, opts.controller), 60, phase, f"selecting controller {opts.controller}")
         budget_s = opts.timeout_factor * plan.length_m / opts.speed_mps / max(opts.rate, 0.5) + 120
         end = time.monotonic() + budget_s

@@ -33,7 +33,8 @@ def free_loopback_port() -> int:
         return int(s.getsockname()[1])
 
 
-def _die_with_parent() -> None:  # runs in the child between fork and exec
+def die_with_parent() -> None:
+    """preexec_fn for children: SIGTERM when the parent dies; own process group (Ctrl-C goes to the parent)."""
     with contextlib.suppress(OSError):
         ctypes.CDLL("libc.so.6", use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
     os.setpgrp()  # Ctrl-C in the terminal goes to the supervisor, which stops children in order
@@ -69,7 +70,7 @@ class Supervisor:
         env["RETRACE_CONNECT"] = self.child_connect
         env.pop("RETRACE_LISTEN", None)
         argv = [sys.executable, "-m", "retrace", *child.spec.command, "--name", child.spec.name]
-        child.proc = subprocess.Popen(argv, env=env, preexec_fn=_die_with_parent)
+        child.proc = subprocess.Popen(argv, env=env, preexec_fn=die_with_parent)
         child.state = "running"
         log.info("started %s (pid %d): %s", child.spec.name, child.proc.pid, " ".join(child.spec.command))
 

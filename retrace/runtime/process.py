@@ -124,3 +124,12 @@ class ProcessRuntime:
         self.stop_event.set()
         self.bus.close()
         self.log.info("stopped")
+
+
+def exit_on_sigterm() -> None:
+    """Make SIGTERM raise SystemExit in the main thread, so ``finally`` blocks stop children."""
+
+    def on_sigterm(signum: int, _frame: FrameType | None) -> None:
+        raise SystemExit(128 + signum)
+
+    signal.signal(signal.SIGTERM, on_sigterm)
