@@ -1,0 +1,1 @@
+"""The ``retrace replay`` process: publishes a recording back onto Zenoh with its timing."""

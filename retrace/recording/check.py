@@ -1,0 +1,115 @@
+"""``retrace replay --check``: compare outputs recomputed from a replay with those recorded live.
+
+Outputs are matched per key by their stamp (the planner stamps each output with the stamp of the
+input it answers) and the order among equal stamps; each pair is compared field by field,
+except ``seq`` (a restarted process numbers its messages afresh). Pure: payloads in, report out.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections import defaultdict
+from collections.abc import Iterable
+
+from retrace import messages
+
+#: Fields that may differ between a live run and a replay without the outputs being different.
+IGNORED_FIELDS = frozenset({"seq"})
+
+
+@dataclasses.dataclass(frozen=True)
+class Difference:
+    """One output that is missing, extra, undecodable or different in some fields."""
+
+    key: str
+    stamp_ns: int
+    kind: str  # "missing", "extra", "differs", "undecodable"
+    detail: str = ""
+
+    def __str__(self) -> str:
+        return f"{self.key} @ {self.stamp_ns}: {self.kind}{': ' + self.detail if self.detail else ''}"
+
+
+@dataclasses.dataclass(frozen=True)
+class CheckReport:
+    """Per-key counts of compared outputs and every difference found."""
+
+    compared: dict[str, int]
+    differences: tuple[Difference, ...]
+
+    @property
+    def ok(self) -> bool:
+        return not self.differences
+
+    def summary_lines(self, limit: int = 20) -> list[str]:
+        """Human-readable lines: one per key, then the first ``limit`` differences."""
+        by_key: dict[str, dict[str, int]] = defaultdict(lambda: defaultdict(int))
+        for d in self.differences:
+            by_key[d.key][d.kind] += 1
+        lines = []
+        for key in sorted(set(self.compared) | set(by_key)):
+            counts = by_key.get(key, {})
+            lines.append(f"check {key}: {self.compared.get(key, 0)} compared, {counts.get('differs', 0)} differ, "
+                         f"{counts.get('missing', 0)} missing, {counts.get('extra', 0)} extra, "
+                         f"{counts.get('undecodable', 0)} undecodable")
+        lines += [f"  {d}" for d in self.differences[:limit]]
+        if len(self.differences) > limit:
+            lines.append(f"  … and {len(self.differences) - limit} more")
+        return lines
+
+
+def _equal(a: object, b: object, tolerance: float) -> bool:
+    if isinstance(a, float) and isinstance(b, float):
+        return a == b or (tolerance > 0 and math.isclose(a, b, rel_tol=0.0, abs_tol=tolerance))
+    if isinstance(a, tuple) and isinstance(b, tuple):
+        return len(a) == len(b) and all(_equal(x, y, tolerance) for x, y in zip(a, b, strict=True))
+    return a == b
+
+
+def field_differences(expected: messages.Message, actual: messages.Message, tolerance: float = 0.0) -> list[str]:
+    """``name: expected → actual`` for every field that differs (``seq`` ignored)."""
+    if type(expected) is not type(actual):
+        return [f"type {expected.SCHEMA} → {actual.SCHEMA}"]
+    a, b = expected.to_dict(), actual.to_dict()
+    return [f"{name}: {a[name]!r} → {b[name]!r}" for name in a
+            if name not in IGNORED_FIELDS and not _equal(a[name], b[name], tolerance)]
+
+
+def _decoded(items: Iterable[bytes], key: str, diffs: list[Difference]) -> list[messages.Message]:
+    out = []
+    for payload in items:
+        try:
+            out.append(messages.decode_any(payload))
+        except messages.MessageError as exc:
+            diffs.append(Difference(key, 0, "undecodable", str(exc)))
+    return out
+
+
+def compare_outputs(
+    expected: dict[str, list[bytes]], actual: dict[str, list[bytes]], tolerance: float = 0.0
+) -> CheckReport:
+    """Compare recorded (``expected``) and recomputed (``actual``) payloads, per key."""
+    diffs: list[Difference] = []
+    compared: dict[str, int] = {}
+    for key in sorted(set(expected) | set(actual)):
+        want = _decoded(expected.get(key, []), key, diffs)
+        got = _decoded(actual.get(key, []), key, diffs)
+        got_by_stamp: dict[int, list[messages.Message]] = defaultdict(list)
+        for m in got:
+            got_by_stamp[m.stamp_ns].append(m)
+        n = 0
+        for m in want:
+            candidates = got_by_stamp.get(m.stamp_ns)
+            if not candidates:
+                diffs.append(Difference(key, m.stamp_ns, "missing"))
+                continue
+            other = candidates.pop(0)
+            n += 1
+            changed = field_differences(m, other, tolerance)
+            if changed:
+                diffs.append(Difference(key, m.stamp_ns, "differs", "; ".join(changed)[:500]))
+        for stamp, rest in sorted(got_by_stamp.items()):
+            diffs.extend(Difference(key, stamp, "extra") for _ in rest)
+        compared[key] = n
+    return CheckReport(compared, tuple(diffs))
