@@ -11,17 +11,32 @@ import sys
 
 #: command → (module, one-line help). Add a line here to add a command.
 COMMANDS: dict[str, tuple[str, str]] = {
+    "demo": ("retrace.cli.demo", "teach and repeat a route in simulation and print the result"),
+    "eval": ("retrace.cli.eval", "the paper's experiments as a sweep: controllers x speeds x terrains x seeds"),
     "status": ("retrace.cli.status", "list the live processes of a namespace and their counters"),
     "up": ("retrace.cli.up", "start the processes a launch file assigns to this host"),
     "echo": ("retrace.cli.echo", "print decoded messages of a key live"),
     "ping": ("retrace.cli.ping", "measure bus latency to a pong process"),
     "pong": ("retrace.processes.pong.process", "diagnostic process answering pings"),
+    "teach": ("retrace.processes.planner.teach", "record a route: keyframe every 0.1 m / 5 deg while driven"),
+    "repeat": ("retrace.processes.planner.repeat", "repeat a taught route: localise, publish the reference"),
+    "route": ("retrace.cli.route", "summarise a taught route and draw it (route info ROUTE --png OUT)"),
+    "teleop": ("retrace.cli.teleop", "drive the robot from the keyboard (publishes cmd_vel, --stream to change)"),
+    "controller": ("retrace.processes.controller.process", "run a control law (--law smc|baseline)"),
+    "control-selector": ("retrace.processes.control_selector.process", "controller mux: one active, failover"),
+    "control": ("retrace.cli.control", "choose the active controller, set gains, list controllers"),
+    "jackal-driver": ("retrace.processes.jackal_driver.process", "Jackal base driver over rosserial (--port)"),
+    "mcu-emulator": ("retrace.processes.mcu_emulator.process", "emulated Jackal MCU on a pty"),
+    "teach-drive": ("retrace.processes.scripted_teacher.process", "scripted teach driver for simulation"),
+    "secure": ("retrace.cli.secure", "create TLS and user/password credentials for the robot-laptop link"),
     "record": ("retrace.cli.record", "record the namespace (or given keys) to an MCAP file"),
     "replay": ("retrace.cli.replay", "publish a recording back onto Zenoh with its timing"),
     "replay-control": ("retrace.cli.replay_control", "pause, resume or step a running replay"),
     "recordings": ("retrace.cli.recordings", "list, summarise or recover MCAP recordings"),
     "export": ("retrace.cli.export", "export a recording to Foxglove-readable MCAP"),
     "plot": ("retrace.cli.plot", "plot trajectories and errors of a recording"),
+    "sim": ("retrace.processes.simulator.process", "simulated Jackal: slip, emulated MCU pty, sim clock, ground truth"),
+    "camera": ("retrace.processes.camera.process", "camera frames from the simulator, a device, a video or a folder"),
 }
 
 
