@@ -37,7 +37,7 @@ class DemoOptions:
     terrain: str = "indoor"
     speed_mps: float = 0.35
     controller: str = "smc"
-    rate: float = 4.0
+    rate: float = 2.0
     seed: int = 1
     route: str = "builtin"
     run_dir: Path = Path("runs/demo")

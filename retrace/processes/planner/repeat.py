@@ -12,6 +12,8 @@ from __future__ import annotations
 import argparse
 import collections
 import sys
+import threading
+import time
 
 from retrace import messages
 from retrace.bus import keys
@@ -24,6 +26,10 @@ from retrace.runtime.process import ProcessRuntime, add_process_arguments
 
 #: Odometry messages kept while the loop is busy (50 Hz × 20 s).
 ODOM_QUEUE = 1000
+#: Frames waiting for the odometry stamped at or after them (a few frames at most in practice).
+FRAME_QUEUE = 16
+#: A frame whose odometry has not come after this long (wall time) is used anyway (odometry stopped).
+FRAME_HOLD_S = 0.5
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -69,9 +75,26 @@ def main(argv: list[str] | None = None) -> int:
     ref_pub = runtime.bus.publisher(keys.PLANNER_REFERENCE, messages.Reference, command=True)
     corr_pub = runtime.bus.publisher(keys.PLANNER_CORRECTION, messages.Correction)
     state_pub = runtime.bus.publisher(keys.PLANNER_STATE, messages.PlannerState)
+    # Inputs are handled strictly in stamp order, whatever order the two streams arrive in: a frame
+    # waits until odometry stamped at or after it has been handled. So live, replayed and
+    # recomputed runs give identical references and corrections (determinism on stamps).
     odoms: collections.deque[messages.WheelOdometry] = collections.deque(maxlen=ODOM_QUEUE)
-    runtime.bus.subscribe(keys.ODOM, messages.WheelOdometry, odoms.append)
-    camera = runtime.bus.latest(keys.CAMERA_IMAGE, messages.Image)
+    frames: collections.deque[messages.Image] = collections.deque()
+    arrived = threading.Event()
+
+    def on_odometry(odom: messages.WheelOdometry) -> None:
+        odoms.append(odom)
+        arrived.set()
+
+    def on_frame(image: messages.Image) -> None:
+        if len(frames) >= FRAME_QUEUE:  # the loop is far behind: drop the oldest, but say so
+            frames.popleft()
+            runtime.counters.add("frames_dropped")
+        frames.append(image)
+        arrived.set()
+
+    runtime.bus.subscribe(keys.ODOM, messages.WheelOdometry, on_odometry)
+    runtime.bus.subscribe(keys.CAMERA_IMAGE, messages.Image, on_frame)
 
     def publish_changes() -> None:
         for change in localiser.pop_changes():
@@ -112,19 +135,25 @@ def main(argv: list[str] | None = None) -> int:
                                         str(route.path), localiser.reason, -1, localiser.count))
     log.info("repeating route %s: %d keyframes, %.2f m/s", route.path, localiser.count, config.speed_mps)
     try:
+        pending: list[tuple[messages.Image, float]] = []  # frames waiting for later odometry
+        latest_odom_ns = -1
         while not runtime.stop_event.is_set():
-            image = camera.take(0.005)
+            arrived.wait(0.05)
+            arrived.clear()
+            while frames:
+                pending.append((frames.popleft(), time.monotonic()))
+            pending.sort(key=lambda item: item[0].stamp_ns)
             batch = []
             while odoms:
                 batch.append(odoms.popleft())
-            # Handle events in stamp order: odometry before the frame, the frame, then the rest.
             for odom in batch:
-                if image is not None and odom.stamp_ns > image.stamp_ns:
-                    handle_image(image)
-                    image = None
+                while pending and pending[0][0].stamp_ns < odom.stamp_ns:
+                    handle_image(pending.pop(0)[0])
                 handle_odometry(odom)
-            if image is not None:
-                handle_image(image)
+                latest_odom_ns = max(latest_odom_ns, odom.stamp_ns)
+            now = time.monotonic()
+            while pending and (pending[0][0].stamp_ns <= latest_odom_ns or now - pending[0][1] > FRAME_HOLD_S):
+                handle_image(pending.pop(0)[0])
             runtime.info["progress"] = f"{localiser.progress_lambda:.2f}"
             for reason, count in localiser.rejected.items():
                 runtime.info[f"rejected_{reason}"] = str(count)
