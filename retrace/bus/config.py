@@ -81,8 +81,11 @@ def build_zenoh_config(bus: BusConfig) -> zenoh.Config:
         cfg = zenoh.Config.from_file(str(path))
     else:
         cfg = zenoh.Config()
-        _put(cfg, "transport/link/tx/lease", bus.lease_ms)
-        _put(cfg, "connect/retry", FAST_RETRY)
+    # retrace's defaults, unless a config file set the key: a short lease (a hung peer is
+    # declared dead in 2 s) and fast reconnection.
+    for key, value in (("transport/link/tx/lease", bus.lease_ms), ("connect/retry", FAST_RETRY)):
+        if cfg.get_json(key) == defaults.get_json(key):
+            _put(cfg, key, value)
     _put(cfg, "scouting/multicast/enabled", False)
     mode = bus.mode
     if bus.config_file and bus.mode == "peer":

@@ -46,7 +46,15 @@ def measure(bus, count: int, interval_s: float, size: int, timeout_s: float = 5.
     pub = bus.publisher(keys.PING, messages.Ping, command=True)
     if not pub.wait_matched(timeout_s):
         raise RuntimeError("no pong process answers in this namespace (start `retrace pong`)")
-    time.sleep(0.2)  # let the pong subscription reach us as well
+    # warm up until a pong comes back, so that both directions are routed before measuring
+    warmed = threading.Event()
+    bus.subscribe(keys.PONG, messages.Pong, lambda _pong: warmed.set())
+    end = time.monotonic() + timeout_s
+    while not warmed.is_set():
+        if time.monotonic() > end:
+            raise RuntimeError("the pong process does not answer")
+        pub.put(messages.Ping(pub.next_seq(), time.time_ns(), ""))
+        warmed.wait(0.05)
     padding = bytes(size)
     for _ in range(count):
         seq = pub.next_seq()

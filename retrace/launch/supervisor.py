@@ -69,6 +69,9 @@ class Supervisor:
         env["RETRACE_ROBOT"] = self.launch.robot
         env["RETRACE_CONNECT"] = self.child_connect
         env.pop("RETRACE_LISTEN", None)
+        # Children hang off the launcher (a router), never off the host rendezvous: a child
+        # holding the rendezvous would make tools that join it an island cut off from the router.
+        env["RETRACE_RENDEZVOUS"] = "off"
         argv = [sys.executable, "-m", "retrace", *child.spec.command, "--name", child.spec.name]
         child.proc = subprocess.Popen(argv, env=env, preexec_fn=die_with_parent)
         child.state = "running"
