@@ -22,7 +22,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--speed", type=float, default=0.35, help="commanded repeat speed, m/s (default 0.35)")
     parser.add_argument("--controller", choices=["smc", "baseline"], default="smc")
     parser.add_argument("--rate", type=float, default=2.0,
-                        help="simulation speed as a multiple of real time (default 2; the camera keeps 10 Hz of sim time up to about 4 on 2 cores)")
+                        help="simulation speed as a multiple of real time (default 2; the simulated camera "
+                             "keeps its 10 Hz of sim time up to about 4 on 2 cores)")
     parser.add_argument("--seed", type=int, default=1, help="seed of slip, noise and appearance (default 1)")
     parser.add_argument("--route", default="builtin", help="builtin (40 m), short (6 m), or a route plan TOML")
     parser.add_argument("--start-offset-m", type=float, default=0.0, help="lateral start offset of the repeat")
