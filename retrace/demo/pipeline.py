@@ -46,6 +46,7 @@ class DemoOptions:
     teach_speed_mps: float = 0.3
     planner_args: tuple[str, ...] = ()
     teach_args: tuple[str, ...] = ()
+    camera_rate_hz: float = 10.0
     timeout_factor: float = 2.5
     record_images: bool = True
 
@@ -146,10 +147,13 @@ def _common_sim(phase: Phase, opts: DemoOptions, seed: int, start: tuple[float, 
     phase.start("sim", "sim", "--terrain", opts.terrain, "--seed", str(seed), "--rate", str(opts.rate),
                 "--pty-link", str(link), "--start-pose", ",".join(f"{v:.6f}" for v in start))
     phase.start("driver", "jackal-driver", "--port", str(link))
-    phase.start("camera", "camera", "--source", "sim", "--appearance-seed", str(seed))
+    phase.start("camera", "camera", "--source", "sim", "--appearance-seed", str(seed),
+                "--rate-hz", str(opts.camera_rate_hz))
 
 
 ProgressFn = Callable[[str], None]
+#: 0.39 m (Dall'Osto et al.'s Jackal goal look-ahead) minus the planner's 0.15 m look-ahead.
+BASELINE_EXTRA_LOOKAHEAD_M = 0.24
 
 
 def teach(opts: DemoOptions, route_dir: Path, progress: ProgressFn) -> Path:
@@ -217,7 +221,12 @@ def repeat(opts: DemoOptions, route_dir: Path, progress: ProgressFn, name: str =
         # the start again at its end: start at keyframe 0 rather than globally (ambiguous there).
         phase.start("planner", "repeat", str(route_dir), "--speed", str(opts.speed_mps),
                     "--set", "global_localisation=false", *opts.planner_args)
-        _wait(lambda: _select(env, opts.controller), 60, phase, f"selecting controller {opts.controller}")
+        # Dall'Osto's goal publisher places the baseline's goal L = 0.39 m ahead of the robot's
+        # localised position (Jackal launch); retrace's reference already leads by up to the
+        # planner's 0.15 m look-ahead, so the baseline adds the rest.
+        _wait(lambda: _control(env, "set", "baseline", f"lookahead_m={BASELINE_EXTRA_LOOKAHEAD_M}"), 60, phase,
+              "setting the baseline's look-ahead")
+        _wait(lambda: _control(env, "use", opts.controller), 60, phase, f"selecting controller {opts.controller}")
         budget_s = opts.timeout_factor * plan.length_m / opts.speed_mps / max(opts.rate, 0.5) + 120
         end = time.monotonic() + budget_s
         last = 0.0
@@ -245,7 +254,8 @@ def repeat(opts: DemoOptions, route_dir: Path, progress: ProgressFn, name: str =
     return recording, finished
 
 
-def _select(env: dict[str, str], controller: str) -> bool:
-    result = subprocess.run([sys.executable, "-m", "retrace", "control", "use", controller], env=env,
+def _control(env: dict[str, str], *args: str) -> bool:
+    """``retrace control ARGS`` in the phase's namespace; True if accepted."""
+    result = subprocess.run([sys.executable, "-m", "retrace", "control", *args], env=env,
                             capture_output=True, text=True, timeout=30)
     return result.returncode == 0
