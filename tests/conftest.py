@@ -111,3 +111,16 @@ def wait_for(predicate, timeout_s: float = 10.0, interval_s: float = 0.02) -> bo
             return True
         time.sleep(interval_s)
     return bool(predicate())
+
+
+def stop_processes(procs: list[subprocess.Popen], grace_s: float = 15.0) -> None:
+    """SIGTERM all of ``procs`` (e.g. launchers, which stop their children), SIGKILL stragglers."""
+    for proc in procs:
+        if proc.poll() is None:
+            proc.terminate()
+    for proc in procs:
+        try:
+            proc.wait(grace_s)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()

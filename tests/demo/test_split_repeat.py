@@ -22,7 +22,7 @@ from retrace import messages
 from retrace.bus import keys
 from retrace.demo.pipeline import DemoOptions, teach
 from retrace.recording.reader import RecordingReader
-from tests.conftest import ROOT
+from tests.conftest import ROOT, stop_processes
 from tests.support.netns import netns_available, two_hosts
 
 pytestmark = [pytest.mark.slow, pytest.mark.skipif(not netns_available(), reason="needs root and ip netns")]
@@ -163,14 +163,7 @@ def test_split_repeat_cut_and_restore(tmp_path: Path) -> None:
         finally:
             if echo is not None:
                 echo.stop()
-            for up in ups:
-                up.terminate()
-            for up in ups:
-                try:
-                    up.wait(20)
-                except subprocess.TimeoutExpired:
-                    up.kill()
-                    up.wait()
+            stop_processes(ups, 20.0)
         leftovers = subprocess.run(["ip", "netns", "pids", hosts.robot_ns], capture_output=True, text=True).stdout
         assert leftovers.strip() == ""
 

@@ -16,7 +16,7 @@ from retrace.bus.config import BusConfig
 from retrace.bus.session import Bus
 from retrace.cli import status as status_cli
 from retrace.launch.security import make_secure_link
-from tests.conftest import ROOT, free_port, wait_for
+from tests.conftest import ROOT, free_port, stop_processes, wait_for
 
 LAUNCH = """
 robot = "{robot}"
@@ -91,11 +91,4 @@ def test_secured_split(tmp_path: Path, bus_env, monkeypatch) -> None:
     finally:
         for b in (insider, rogue, plain, guesser):
             b.close()
-        for up in ups:
-            up.terminate()
-        for up in ups:
-            try:
-                up.wait(15)
-            except subprocess.TimeoutExpired:
-                up.kill()
-                up.wait()
+        stop_processes(ups)

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.conftest import ROOT
+from tests.conftest import ROOT, stop_processes
 from tests.support.netns import netns_available, two_hosts
 
 pytestmark = pytest.mark.skipif(not netns_available(), reason="needs root and ip netns")
@@ -58,11 +58,4 @@ def test_split_over_veth(tmp_path: Path) -> None:
             again = _ping(hosts, env)
             assert again.returncode == 0, again.stdout + again.stderr
         finally:
-            for up in ups:
-                up.terminate()
-            for up in ups:
-                try:
-                    up.wait(15)
-                except subprocess.TimeoutExpired:
-                    up.kill()
-                    up.wait()
+            stop_processes(ups)
