@@ -85,9 +85,13 @@ def test_secured_split(tmp_path: Path, bus_env, monkeypatch) -> None:
         assert _pong_received(insider, "robot-pong") == before
         # while the insider's pings do arrive
         pub = insider.publisher(keys.PING, messages.Ping, command=True)
-        for _ in range(5):
+        assert pub.wait_matched(10)  # a put before the route exists is lost (zenoh-mcap.md pitfall 14)
+
+        def ping_arrives() -> bool:
             pub.put(messages.Ping(pub.next_seq(), time.time_ns(), ""))
-        assert wait_for(lambda: (_pong_received(insider, "robot-pong") or 0) >= before + 5, 10)
+            return (_pong_received(insider, "robot-pong") or 0) >= before + 5
+
+        assert wait_for(ping_arrives, 15, interval_s=0.1)
     finally:
         for b in (insider, rogue, plain, guesser):
             b.close()
