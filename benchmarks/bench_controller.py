@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import bisect
 import os
-import signal
 import socket
 import statistics
 import subprocess
@@ -25,6 +24,8 @@ from retrace.core.control.errors import TrackingReference, TrackingState
 from retrace.core.control.law import make_law
 from retrace.core.control.limits import CommandLimits
 from retrace.core.control.smc import SmcMemory, SmcParams, smc_step
+from retrace.core.statistics import percentile
+from retrace.launch.supervisor import stop_processes
 from retrace.processes.controller.requests import pack_params
 
 
@@ -117,20 +118,7 @@ def latency(trigger: str, seconds: float = 8.0) -> dict[str, list[float]]:
         return out
     finally:
         bus.close()
-        for p in procs:
-            p.send_signal(signal.SIGTERM)
-        for p in procs:
-            try:
-                p.wait(5)
-            except subprocess.TimeoutExpired:
-                p.kill()
-                p.wait()
-
-
-def percentile(values: list[float], q: float) -> float:
-    """The q-quantile (0..1) of ``values``."""
-    ordered = sorted(values)
-    return ordered[min(len(ordered) - 1, round(q * (len(ordered) - 1)))]
+        stop_processes(procs, 5.0)
 
 
 def main() -> int:
@@ -149,7 +137,7 @@ def main() -> int:
         os.environ["RETRACE_ROBOT"] = f"bench{os.getpid()}{trigger}"
         for key, lat in latency(trigger).items():
             ms = [x * 1e3 for x in lat]
-            print(f"  {trigger:<8} {key:<13} {len(ms):>5} {percentile(ms, 0.5):7.2f} {percentile(ms, 0.99):7.2f} "
+            print(f"  {trigger:<8} {key:<13} {len(ms):>5} {percentile(ms, 50):7.2f} {percentile(ms, 99):7.2f} "
                   f"{statistics.fmean(ms):7.2f}")
     print("\n(clock: a command every 20 ms whatever the odometry, so its latency includes up to one period)")
     return 0

@@ -22,6 +22,8 @@ import threading
 import time
 from pathlib import Path
 
+from retrace.core.statistics import percentile
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -29,11 +31,6 @@ def free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return int(s.getsockname()[1])
-
-
-def percentile(values: list[float], q: float) -> float:
-    ordered = sorted(values)
-    return ordered[min(len(ordered) - 1, int(q * len(ordered)))]
 
 
 def main() -> int:
@@ -126,7 +123,7 @@ def main() -> int:
         if latencies:
             ms = [x * 1e3 for x in latencies]
             print(f"command-in → Drive-applied latency: median {statistics.median(ms):.1f} ms, "
-                  f"p90 {percentile(ms, 0.9):.1f} ms, max {max(ms):.1f} ms")
+                  f"p90 {percentile(ms, 90):.1f} ms, max {max(ms):.1f} ms")
         print(f"odometry rate: {odom_rate:.1f} Hz (emulator sent Feedback at {feedback_rate:.1f} Hz)")
         if stops:
             print(f"watchdog last command → zero applied: median {statistics.median(stops) * 1e3:.0f} ms, "

@@ -11,7 +11,6 @@ from __future__ import annotations
 import argparse
 import math
 import os
-import signal
 import socket
 import subprocess
 import sys
@@ -24,6 +23,7 @@ from retrace import messages
 from retrace.bus import keys
 from retrace.bus.config import BusConfig
 from retrace.bus.session import Bus
+from retrace.launch.supervisor import stop_processes
 from retrace.sim.appearance import Appearance
 from retrace.sim.renderer import CameraParams, render
 from retrace.sim.robot import STEP_S, SimulatedRobot
@@ -144,15 +144,7 @@ def bench_loop(seconds: float, rate: str) -> None:
               f"camera {(i1 - i0) / sim:4.1f} images per sim s (asked 10), "
               f"driver odom {(o1 - o0) / sim:4.1f} per sim s")
     finally:
-        for p in procs:
-            if p.poll() is None:
-                p.send_signal(signal.SIGTERM)
-        for p in procs:
-            try:
-                p.wait(5)
-            except subprocess.TimeoutExpired:
-                p.kill()
-                p.wait()
+        stop_processes(procs, 5.0)
         bus.close()
         if link.is_symlink():
             link.unlink()

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import itertools
 import os
-import signal
 import socket
 import subprocess
 import sys
@@ -17,6 +16,7 @@ import pytest
 
 from retrace.bus.config import BusConfig
 from retrace.bus.session import Bus
+from retrace.launch.supervisor import stop_processes
 
 ROOT = Path(__file__).resolve().parents[1]
 _counter = itertools.count()
@@ -71,16 +71,7 @@ class Processes:
 
     def stop_all(self) -> None:
         """SIGTERM everything, wait briefly, SIGKILL the rest, reap all."""
-        for proc, _ in self.procs:
-            if proc.poll() is None:
-                proc.send_signal(signal.SIGTERM)
-        end = time.monotonic() + 5
-        for proc, _ in self.procs:
-            try:
-                proc.wait(max(0.1, end - time.monotonic()))
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
+        stop_processes([proc for proc, _ in self.procs], 5.0)
 
 
 @pytest.fixture
@@ -113,14 +104,4 @@ def wait_for(predicate, timeout_s: float = 10.0, interval_s: float = 0.02) -> bo
     return bool(predicate())
 
 
-def stop_processes(procs: list[subprocess.Popen], grace_s: float = 15.0) -> None:
-    """SIGTERM all of ``procs`` (e.g. launchers, which stop their children), SIGKILL stragglers."""
-    for proc in procs:
-        if proc.poll() is None:
-            proc.terminate()
-    for proc in procs:
-        try:
-            proc.wait(grace_s)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
+__all__ = ["ROOT", "free_port", "stop_processes", "wait_for"]

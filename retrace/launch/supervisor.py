@@ -40,6 +40,22 @@ def die_with_parent() -> None:
     os.setpgrp()  # Ctrl-C in the terminal goes to the supervisor, which stops children in order
 
 
+def stop_processes(procs: list[subprocess.Popen], grace_s: float = 5.0) -> None:
+    """SIGTERM every running process of ``procs``, then SIGKILL whatever is left after ``grace_s``."""
+    for proc in procs:
+        if proc.poll() is None:
+            with contextlib.suppress(ProcessLookupError):
+                proc.send_signal(signal.SIGTERM)
+    end = time.monotonic() + grace_s
+    for proc in procs:
+        try:
+            proc.wait(max(0.0, end - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            log.warning("pid %d ignored SIGTERM; killing it", proc.pid)
+            proc.kill()
+            proc.wait()
+
+
 @dataclasses.dataclass
 class Child:
     """A supervised process and its restart bookkeeping."""
@@ -121,14 +137,4 @@ class Supervisor:
             procs = [c.proc for c in self.children if c.proc is not None and c.proc.poll() is None]
             for c in self.children:
                 c.state = "stopped" if c.state != "failed" else c.state
-        for proc in procs:
-            with contextlib.suppress(ProcessLookupError):
-                proc.send_signal(signal.SIGTERM)
-        end = time.monotonic() + grace_s
-        for proc in procs:
-            try:
-                proc.wait(max(0.0, end - time.monotonic()))
-            except subprocess.TimeoutExpired:
-                log.warning("pid %d ignored SIGTERM; killing it", proc.pid)
-                proc.kill()
-                proc.wait()
+        stop_processes(procs, grace_s)
