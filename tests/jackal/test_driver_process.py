@@ -326,8 +326,13 @@ def test_sim_time_watchdog_on_either_clock(emulators, processes, bus, tmp_path):
         dead = next(a.time_s for a in drives_after(emu, t_last) if a.left_radps == 0.0) - t_last
         print(f"sim-time watchdog: fast sim {fast:.3f} s, dead sim {dead:.3f} s (wall)")
         assert WATCHDOG_S - 0.05 < dead < WATCHDOG_S + 0.25, dead  # generous: a loaded machine
-        time.sleep(0.3)  # zeros keep streaming on the wall clock with the sim clock stopped
-        assert len([a for a in drives_after(emu, t_last + dead) if a.reason == "drive"]) >= 8
+        # zeros keep streaming on the wall clock with the sim clock stopped (50 Hz nominal; a
+        # loaded CI machine can starve the driver for a while, so wait for them, not a rate)
+        def zeros_after_trip() -> list:
+            return [a for a in drives_after(emu, t_last + dead)
+                    if a.reason == "drive" and a.left_radps == 0.0 and a.right_radps == 0.0]
+        assert wait_for(lambda: len(zeros_after_trip()) >= 15, 5), len(zeros_after_trip())
+        assert all(a.left_radps == 0.0 for a in drives_after(emu, t_last + dead))
     finally:
         commands.close()
         clock.close()
