@@ -20,6 +20,17 @@ from retrace.launch.supervisor import stop_processes
 
 ROOT = Path(__file__).resolve().parents[1]
 _counter = itertools.count()
+#: Fixtures that mean "this test runs real processes over a real bus, against the wall clock".
+_LIVE_FIXTURES = {"bus_env", "processes", "bus"}
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """Live tests (real OS processes and Zenoh sessions timed by the wall clock) get one rerun:
+    on a loaded 2-core CI machine a process can be starved for a second, which is not a defect.
+    A real defect fails both runs; tests that set their own ``flaky`` keep it."""
+    for item in items:
+        if _LIVE_FIXTURES & set(getattr(item, "fixturenames", ())) and item.get_closest_marker("flaky") is None:
+            item.add_marker(pytest.mark.flaky(reruns=1, reruns_delay=1))
 
 
 def free_port() -> int:

@@ -40,7 +40,11 @@ class PlannerConfig:
     keyframe_angle_deg: float = 5.0  # τ_θ
     # Repeat corrections (Table 1; per camera frame)
     path_gain: float = 0.01  # K_p
-    heading_gain: float = 0.01  # K_θ
+    # K_θ: Table 1 gives 0.01; 0.1 here, with the innovation and gate below, measured better at
+    # the simulator's 10 Hz camera (docs in corrections.py; --set heading_gain=0.01 for Table 1)
+    heading_gain: float = 0.1
+    heading_innovation: bool = True  # use image offset minus the offset odometry predicts
+    heading_gate_deg: float = 6.5  # a heading innovation beyond this is a false match (0: no gate)
     gain_rate_hz: float = 0.0  # 0: gains per frame (paper); > 0: per frame at this rate, scaled by frame interval
     search_neighbours: int = 3  # K_s: match 2·K_s + 3 keyframes around the next goal
     turning_ratio: float = 0.5  # segment is a turn on the spot if shorter than ratio · τ_s
@@ -83,6 +87,7 @@ class PlannerConfig:
             (self.keyframe_distance_m > 0 and self.keyframe_angle_deg > 0, "keyframe thresholds must be > 0"),
             (self.search_neighbours >= 1, "search_neighbours must be ≥ 1"),
             (self.gain_rate_hz >= 0, "gain_rate_hz must be ≥ 0"),
+            (self.heading_gate_deg >= 0, "heading_gate_deg must be ≥ 0 (0: no gate)"),
             (self.sequence_frames >= 1 and self.recover_frames >= 1, "frame counts must be ≥ 1"),
             (0 < self.speed_mps <= 3.0, "speed_mps must be in (0, 3]"),
             (self.turn_rate_radps > 0 and self.accel_mps2 > 0 and self.turn_accel_radps2 > 0,
@@ -99,6 +104,11 @@ class PlannerConfig:
     def turning_distance_m(self) -> float:
         """r_turn: keyframe-to-keyframe distance under which a segment is a turn on the spot."""
         return self.turning_ratio * self.keyframe_distance_m
+
+    @classmethod
+    def paper(cls) -> PlannerConfig:
+        """Table 1 exactly, with the public code's heading correction (raw offsets, no gate)."""
+        return cls(heading_gain=0.01, heading_innovation=False, heading_gate_deg=0.0)
 
     def image_keys(self) -> dict[str, Any]:
         """The parameters that must be the same in teach and repeat (images comparable)."""
@@ -149,7 +159,7 @@ def _coerce(name: str, tp: Any, value: Any) -> Any:
 
 def from_mapping(values: dict[str, Any], base: PlannerConfig | None = None,
                  ignore_unknown: bool = False) -> PlannerConfig:
-    """``base`` (default: Table 1) with ``values`` applied; unknown keys raise ConfigError."""
+    """``base`` (default: the defaults) with ``values`` applied; unknown keys raise ConfigError."""
     base = base or PlannerConfig()
     hints = typing.get_type_hints(PlannerConfig)
     changes: dict[str, Any] = {}
@@ -177,8 +187,10 @@ def load_toml(path: str | Path, base: PlannerConfig | None = None) -> PlannerCon
 
 def add_config_arguments(parser: argparse.ArgumentParser) -> None:
     """``--config FILE`` and repeatable ``--set KEY=VALUE`` (plus ``--speed`` for the common one)."""
-    group = parser.add_argument_group("planner parameters (Table 1 defaults)")
+    group = parser.add_argument_group("planner parameters (Table 1 defaults but K_θ, see --paper)")
     group.add_argument("--config", default=None, metavar="FILE", help="TOML file of planner parameters")
+    group.add_argument("--paper", action="store_true",
+                       help="start from Table 1 exactly (K_θ = 0.01, raw image offsets, no gate)")
     group.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                        help="override one parameter, e.g. --set heading_gain=0.005 (repeatable)")
     group.add_argument("--speed", type=float, default=None, metavar="MPS",
@@ -186,8 +198,10 @@ def add_config_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def config_from_args(args: argparse.Namespace, base: PlannerConfig | None = None) -> PlannerConfig:
-    """Table 1 ← TOML file ← ``--set`` ← ``--speed``."""
+    """Defaults (or Table 1 with ``--paper``) ← TOML file ← ``--set`` ← ``--speed``."""
     config = base or PlannerConfig()
+    if getattr(args, "paper", False):
+        config = PlannerConfig.paper()
     if getattr(args, "config", None):
         config = load_toml(args.config, config)
     pairs: dict[str, str] = {}

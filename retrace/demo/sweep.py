@@ -43,6 +43,7 @@ class EvalCase:
 
 #: Sensitivity variants: (name, planner overrides, teach overrides) — one changed at a time.
 SENSITIVITY: tuple[tuple[str, tuple[str, ...], tuple[str, ...]], ...] = (
+    ("planner=Table 1", ("--paper",), ()),  # K_θ = 0.01, raw offsets, no gate
     ("K_p=0.005", ("--set", "path_gain=0.005"), ()),
     ("K_theta=0.005", ("--set", "heading_gain=0.005"), ()),
     ("K_s=2", ("--set", "search_neighbours=2"), ()),

@@ -49,7 +49,11 @@ TERRAINS: dict[str, TerrainParams] = {
     "indoor": TerrainParams("indoor", 0.02, 0.01, 2.0, 0.01, 0.5, 1.02, 0.01),
     "dry-grass": TerrainParams("dry-grass", 0.07, 0.03, 1.5, 0.03, 0.5, 1.15, 0.02),
     "gravel": TerrainParams("gravel", 0.10, 0.04, 1.0, 0.05, 0.5, 1.20, 0.03),
-    "wet-grass": TerrainParams("wet-grass", 0.25, 0.08, 1.0, 0.10, 0.5, 1.30, 0.04),
+    # wet grass: T_skid = 0.02 s instead of the table's 0.5 s (a design value). The paper's
+    # 100 mm/s skid with T_skid = 0.5 s integrates to ~1.2 m of lateral drift (1σ) over its 44 m
+    # teach, more than the whole 0.904 m drift it reports; 0.02 s (bump-driven jitter) leaves
+    # ~0.25 m. With 0.5 s every simulated repeat was lost within 25 m, whatever the controller.
+    "wet-grass": TerrainParams("wet-grass", 0.25, 0.08, 1.0, 0.10, 0.02, 1.30, 0.04),
 }
 TERRAINS["carpet"] = dataclasses.replace(TERRAINS["indoor"], name="carpet")
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import subprocess
 import sys
@@ -25,11 +26,23 @@ from retrace.route.info import draw, summarise
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def test_defaults_are_table_1() -> None:
+def test_defaults_are_table_1_but_the_heading_correction() -> None:
     c = PlannerConfig()
     assert (c.image_width_px, c.image_height_px, c.patch_size_px, c.search_range_px) == (115, 44, 9, 75)
     assert (c.correlation_threshold, c.fov_deg, c.keyframe_distance_m, c.keyframe_angle_deg) == (0.1, 75.0, 0.1, 5.0)
-    assert (c.path_gain, c.heading_gain, c.search_neighbours, c.speed_mps) == (0.01, 0.01, 3, 0.35)
+    assert (c.path_gain, c.search_neighbours, c.speed_mps) == (0.01, 3, 0.35)
+    assert (c.heading_gain, c.heading_innovation, c.heading_gate_deg) == (0.1, True, 6.5)
+    paper = PlannerConfig.paper()
+    assert (paper.path_gain, paper.heading_gain, paper.heading_innovation, paper.heading_gate_deg) == (
+        0.01, 0.01, False, 0.0)
+    assert dataclasses.replace(paper, heading_gain=0.1, heading_innovation=True, heading_gate_deg=6.5) == c
+
+
+def test_paper_flag_starts_from_table_1() -> None:
+    parser = argparse.ArgumentParser()
+    add_config_arguments(parser)
+    config = config_from_args(parser.parse_args(["--paper", "--set", "search_neighbours=2"]))
+    assert config == dataclasses.replace(PlannerConfig.paper(), search_neighbours=2)
 
 
 def test_toml_then_cli_overrides(tmp_path: Path) -> None:

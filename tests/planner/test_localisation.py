@@ -243,6 +243,7 @@ def test_gains_per_second_scale_with_the_frame_interval() -> None:
         assert result is not None
         return result.heading_correction_rad
 
-    per_frame = first_heading_correction()
-    per_second = first_heading_correction(gain_rate_hz=30.0)
+    # raw offsets: with the innovation each correction shrinks the next frame's Δθ
+    per_frame = first_heading_correction(heading_innovation=False)
+    per_second = first_heading_correction(heading_innovation=False, gain_rate_hz=30.0)
     assert per_frame > 0 and per_second == pytest.approx(2 * per_frame, rel=0.02)

@@ -80,6 +80,7 @@ class RepeatLocaliser:
         self.frame_interval_s = 0.0
         self.history: collections.deque[tuple[float, np.ndarray, np.ndarray]] = collections.deque(
             maxlen=config.sequence_frames)
+        self.recent_headings: collections.deque[float] = collections.deque(maxlen=config.sequence_frames)
         self.rejected: collections.Counter[str] = collections.Counter()
         self._held: ReferenceSample | None = None
 
@@ -243,6 +244,7 @@ class RepeatLocaliser:
         self.reference = ReferenceState(self.progress_lambda, 0.0, self.odom_stamp_ns)
         self.good_match_stamp_ns = stamp_ns
         self.history.clear()
+        self.recent_headings.clear()
         self._held = None
         self._enter(REPEATING, reason)
         lo, hi = max(0, start - 3), min(self.count, start + 4)
@@ -294,9 +296,20 @@ class RepeatLocaliser:
             by_index = {int(j): float(r) for j, r in zip(indices, rhos, strict=True)}
             k_prev, k_next = n - 1 - lo, n - lo
             fov, width = cfg.fov_deg, self.bank.width
-            rc = corrections.heading_correction(
-                offset_to_rad(offsets[k_prev], fov, width), offset_to_rad(offsets[k_next], fov, width),
-                rhos[k_prev], rhos[k_next], self.u, cfg.heading_gain * rate, cfg.correlation_threshold, turning)
+            delta_prev = offset_to_rad(offsets[k_prev], fov, width)
+            delta_next = offset_to_rad(offsets[k_next], fov, width)
+            if cfg.heading_innovation:
+                delta_prev, delta_next = corrections.heading_innovations(
+                    delta_prev, delta_next, self._taught_pose()[2], float(self.path.poses[n - 1, 2]),
+                    float(self.path.poses[n, 2]))
+            delta = corrections.heading_correction(delta_prev, delta_next, rhos[k_prev], rhos[k_next], self.u,
+                                                   1.0, cfg.correlation_threshold, turning)  # Δθ (rad)
+            if delta != 0.0:
+                if corrections.consistent_heading(delta, self.recent_headings, cfg.heading_gate_deg):
+                    rc = cfg.heading_gain * rate * delta
+                else:
+                    self.rejected["heading_outside_gate"] += 1
+                self.recent_headings.append(delta)
             pos = corrections.along_path_position(n, self.count, cfg.search_neighbours, by_index,
                                                   self.u, cfg.correlation_threshold)
             spacing = float(self.path.chords[self.segment])
