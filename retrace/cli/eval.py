@@ -1,6 +1,7 @@
 """``retrace eval``: the paper's evaluation as a sweep — SMC and baseline × 0.35 and 0.6 m/s ×
 indoor and wet grass × seeds, and the planner sensitivity analysis — through the full process
-pipeline; prints one table, writes figures per run and a JSON of everything.
+pipeline; prints one table, writes one summary figure (OUT/eval.png), a Figure-4 per run and a
+JSON of everything.
 """
 
 from __future__ import annotations
@@ -42,5 +43,7 @@ def main(argv: list[str] | None = None) -> int:
     print(results["table"])
     json_path = Path(args.json) if args.json else out / "eval.json"
     write_results(json_path, results)
-    print(f"\njson: {json_path}")
+    if results.get("figure"):
+        print(f"\nfigure: {results['figure']}")
+    print(f"json: {json_path}")
     return 0

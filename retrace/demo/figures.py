@@ -4,8 +4,9 @@ and of the repeat runs (left), and the distance error along the route (right).""
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 import matplotlib
 
@@ -51,6 +52,44 @@ def figure_4(path: str | Path, teach_gt: Trajectory, teach_odom_world: Trajector
     right.legend(fontsize=8, loc="upper right")
     if title:
         fig.suptitle(title)
+    fig.tight_layout()
+    out = Path(path)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
+#: The paper's mean distance errors (Tables 2–3, SMC) drawn as reference lines, by terrain.
+PAPER_MEAN_DISTANCE_M = {"indoor": 0.027, "wet-grass": 0.046}
+
+
+def sweep_figure(path: str | Path, rows: Sequence[tuple[str, Mapping[str, Any]]], title: str = "") -> Path:
+    """One figure for a whole ``retrace eval``: each row's mean cross-track error (bar: mean over
+    seeds, whisker: min–max), its success count, and the paper's figures as reference lines."""
+    labels = [label for label, _ in rows]
+    stats = [summary["metrics"]["cross_track_mean_m"] for _, summary in rows]
+    means = np.array([np.nan if s["mean"] is None else s["mean"] * 100 for s in stats], dtype=float)
+    low = np.array([np.nan if s["min"] is None else s["min"] * 100 for s in stats], dtype=float)
+    high = np.array([np.nan if s["max"] is None else s["max"] * 100 for s in stats], dtype=float)
+    colours = ["tab:blue" if ": smc " in label else "tab:orange" for label in labels]
+    fig, ax = plt.subplots(figsize=(10, 0.45 * len(rows) + 1.6))
+    y = np.arange(len(rows))
+    ax.barh(y, np.nan_to_num(means), color=colours, alpha=0.8)
+    ax.errorbar(means, y, xerr=[np.nan_to_num(means - low), np.nan_to_num(high - means)], fmt="none",
+                ecolor="k", capsize=3, lw=1)
+    for yi, (_, summary), mean in zip(y, rows, means, strict=True):
+        unstable = "" if summary["stability"] == "stable" else ", unstable"
+        text = f"{summary['successes']}/{summary['n_runs']} ok{unstable}"
+        ax.text((0 if np.isnan(mean) else mean) + 0.2, yi, text, va="center", fontsize=8)
+    for terrain, value in PAPER_MEAN_DISTANCE_M.items():
+        ax.axvline(value * 100, color="tab:green" if terrain == "indoor" else "tab:olive", ls="--", lw=1,
+                   label=f"paper, SMC, {terrain}: {value * 100:.1f} cm")
+    ax.set_yticks(y, labels, fontsize=8)
+    ax.invert_yaxis()
+    ax.set_xlabel("mean cross-track error to the taught path, reading (i) [cm]")
+    ax.set_title(title or "retrace eval: SMC (blue) and baseline (orange)")
+    ax.legend(loc="lower right", fontsize=8)
+    ax.grid(axis="x", alpha=0.3)
     fig.tight_layout()
     out = Path(path)
     fig.savefig(out, dpi=110)

@@ -152,6 +152,8 @@ def _common_sim(phase: Phase, opts: DemoOptions, seed: int, start: tuple[float, 
 
 
 ProgressFn = Callable[[str], None]
+#: A repeat whose planner stays lost this long (wall time; the robot is stopped) is over.
+GIVE_UP_LOST_S = 15.0
 #: 0.39 m (Dall'Osto et al.'s Jackal goal look-ahead) minus the planner's 0.15 m look-ahead.
 BASELINE_EXTRA_LOOKAHEAD_M = 0.24
 
@@ -174,18 +176,10 @@ def teach(opts: DemoOptions, route_dir: Path, progress: ProgressFn) -> Path:
         drive = phase.start("teach-drive", "teach-drive", "--route", opts.route,
                             "--speed-mps", str(opts.teach_speed_mps))
         budget_s = opts.timeout_factor * plan.length_m / opts.teach_speed_mps / max(opts.rate, 0.5) + 120
-        end = time.monotonic() + budget_s
-        last = 0.0
-        while drive.poll() is None:
-            if time.monotonic() > end:
-                raise TimeoutError(f"teach drive did not finish within {budget_s:.0f} s")
-            others = [d for d in phase.dead() if d != "teach-drive"]
-            if others:
-                raise RuntimeError(f"teach: {others[0]} exited early:\n{phase.log_tail(others[0])}")
-            if time.monotonic() - last > 2.0 and watcher.state is not None:
-                last = time.monotonic()
-                progress(f"teach: {watcher.state.keyframe_count} keyframes")
-            time.sleep(0.05)
+        if not _supervise(phase, "teach", lambda: drive.poll() is not None, budget_s, progress,
+                          lambda: watcher.state and f"teach: {watcher.state.keyframe_count} keyframes",
+                          may_exit=("teach-drive",)):
+            raise TimeoutError(f"teach drive did not finish within {budget_s:.0f} s")
         if drive.returncode != 0:
             raise RuntimeError(f"teach drive failed:\n{phase.log_tail('teach-drive')}")
         count = watcher.state.keyframe_count if watcher.state else 0
@@ -228,30 +222,53 @@ def repeat(opts: DemoOptions, route_dir: Path, progress: ProgressFn, name: str =
               "setting the baseline's look-ahead")
         _wait(lambda: _control(env, "use", opts.controller), 60, phase, f"selecting controller {opts.controller}")
         budget_s = opts.timeout_factor * plan.length_m / opts.speed_mps / max(opts.rate, 0.5) + 120
-        end = time.monotonic() + budget_s
-        last = 0.0
-        while True:
-            state = watcher.state.state if watcher.state else ""
-            if state == "finished":
-                finished = True
-                break
-            if state == "lost" and watcher.state is not None:
-                progress(f"repeat: planner lost ({watcher.state.reason})")
-            if time.monotonic() > end:
-                progress(f"repeat: not finished within {budget_s:.0f} s")
-                break
-            dead = phase.dead()
-            if dead:
-                raise RuntimeError(f"repeat: {dead[0]} exited early:\n{phase.log_tail(dead[0])}")
-            if time.monotonic() - last > 2.0 and watcher.reference is not None:
-                last = time.monotonic()
-                progress(f"repeat: {100 * watcher.reference.progress:.0f} % of the route")
-            time.sleep(0.05)
+
+        def repeat_progress() -> str | None:
+            if watcher.state is not None and watcher.state.state == "lost":
+                return f"repeat: planner lost ({watcher.state.reason})"
+            return watcher.reference and f"repeat: {100 * watcher.reference.progress:.0f} % of the route"
+
+        lost_since: list[float] = []
+
+        def ended() -> bool:
+            state = watcher.state.state if watcher.state is not None else ""
+            if state != "lost":
+                lost_since.clear()
+            elif not lost_since:
+                lost_since.append(time.monotonic())
+            return state == "finished" or bool(lost_since and time.monotonic() - lost_since[0] > GIVE_UP_LOST_S)
+
+        ended_in_time = _supervise(phase, "repeat", ended, budget_s, progress, repeat_progress)
+        finished = watcher.state is not None and watcher.state.state == "finished"
+        if not ended_in_time:
+            progress(f"repeat: not finished within {budget_s:.0f} s")
+        elif not finished:
+            progress(f"repeat: planner lost for {GIVE_UP_LOST_S:.0f} s (the robot stands still): giving up")
         time.sleep(0.5)
     finally:
         phase.stop(first=("planner", "controller-smc", "controller-baseline"))
         bus.close()
     return recording, finished
+
+
+def _supervise(phase: Phase, what: str, done: Callable[[], bool], budget_s: float, progress: ProgressFn,
+               status: Callable[[], str | None], may_exit: tuple[str, ...] = ()) -> bool:
+    """Wait until ``done()`` (True) or ``budget_s`` passes (False), printing ``status()`` every 2 s;
+    a child that exits early (other than ``may_exit``) ends the phase with its log."""
+    end = time.monotonic() + budget_s
+    last = 0.0
+    while not done():
+        if time.monotonic() > end:
+            return False
+        dead = [d for d in phase.dead() if d not in may_exit]
+        if dead:
+            raise RuntimeError(f"{what}: {dead[0]} exited early:\n{phase.log_tail(dead[0])}")
+        line = status() if time.monotonic() - last > 2.0 else None
+        if line:
+            last = time.monotonic()
+            progress(line)
+        time.sleep(0.05)
+    return True
 
 
 def _control(env: dict[str, str], *args: str) -> bool:

@@ -62,13 +62,17 @@ class PlannedPath:
     y_m: np.ndarray
     yaw_rad: np.ndarray
     turning: np.ndarray
+    #: Index of the plan segment each sample ends (−1 for the start), so that two turns on the
+    #: spot in a row (−90° then +90°) stay two turns and do not merge into none.
+    segment: np.ndarray
 
 
 def expand(plan: RoutePlan, step_m: float = 0.02, step_rad: float = math.radians(2.0)) -> PlannedPath:
     """Sample the plan every ``step_m`` of travel (and every ``step_rad`` of an on-spot turn)."""
     x, y, yaw = plan.start_x_m, plan.start_y_m, plan.start_yaw_rad
-    xs, ys, yaws, turning = [x], [y], [yaw], [False]
-    for seg in plan.segments:
+    xs, ys, yaws, turning, segment = [x], [y], [yaw], [False], [-1]
+    for k, seg in enumerate(plan.segments):
+        start = len(xs)
         if seg.kind == "straight":
             n = max(1, math.ceil(seg.length_m / step_m))
             for _ in range(n):
@@ -90,7 +94,8 @@ def expand(plan: RoutePlan, step_m: float = 0.02, step_rad: float = math.radians
             for _ in range(n):
                 yaw += angle / n
                 xs.append(x), ys.append(y), yaws.append(yaw), turning.append(True)
-    return PlannedPath(np.array(xs), np.array(ys), np.array(yaws), np.array(turning))
+        segment += [k] * (len(xs) - start)
+    return PlannedPath(np.array(xs), np.array(ys), np.array(yaws), np.array(turning), np.array(segment))
 
 
 def builtin_route() -> RoutePlan:

@@ -47,7 +47,7 @@ def teach_command(
     if path.turning[i + 1]:
         # a turn on the spot: rotate to the heading at the end of this turn, standing still
         j = i + 1
-        while j + 1 < n and path.turning[j + 1]:
+        while j + 1 < n and path.turning[j + 1] and path.segment[j + 1] == path.segment[i + 1]:
             j += 1
         error = wrap_angle(float(path.yaw_rad[j]) - yaw_rad)
         if abs(error) < params.heading_tolerance_rad:

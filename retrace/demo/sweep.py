@@ -14,6 +14,7 @@ from typing import Any
 
 from retrace.core.metrics.report import RunReport, aggregate, format_table, to_jsonable
 from retrace.demo.evaluation import evaluate_demo
+from retrace.demo.figures import sweep_figure
 from retrace.demo.pipeline import DemoOptions, repeat, teach
 
 
@@ -100,7 +101,9 @@ def run_sweep(cases: list[EvalCase], out_dir: Path, rate: float, route: str,
             entry.update(finished=False, succeeded=False, error=str(exc))
         runs.append(entry)
     rows = [(label, aggregate(rs)) for label, rs in reports.items()]
-    return {"rows": rows, "runs": runs, "table": format_table(rows) if rows else "(no completed runs)"}
+    figure = sweep_figure(out_dir / "eval.png", rows) if rows else None
+    return {"rows": rows, "runs": runs, "table": format_table(rows) if rows else "(no completed runs)",
+            "figure": None if figure is None else str(figure)}
 
 
 def write_results(path: Path, results: dict[str, Any]) -> None:

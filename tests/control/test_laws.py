@@ -114,3 +114,23 @@ def test_gain_changes_are_validated_and_atomic() -> None:
         parse_gains({"k1": "fast"})
     with pytest.raises(ValueError):
         make_law("pid", LIMITS)
+
+
+def test_smc_integrators_do_not_wind_up_against_the_speed_limit() -> None:
+    """A reference that runs away at the speed limit (the robot can never catch up) must not wind
+    σ1 up: with it at its bound the robot would drive on through the next stop."""
+    from retrace.core.control.errors import TrackingReference, TrackingState
+    from retrace.core.control.law import SmcLaw
+    from retrace.core.control.limits import CommandLimits
+
+    law = SmcLaw(CommandLimits.for_robot(0.35))
+    for k in range(1500):  # 30 s at 50 Hz, the reference 0.1 m ahead, both at 0.35 m/s
+        x = 0.35 * 0.02 * k
+        law.step(TrackingState(x, 0.0, 0.0, 0.35, 0.0), TrackingReference(x + 0.1, 0.0, 0.0, 0.35, 0.0, 0.0, 0.0),
+                 0.02)
+    assert law.last_command.vx_mps == 0.35  # saturated all along
+    assert abs(law.memory.sigma1) < 0.05
+    # the reference stops where it is: the robot is commanded to slow down at once
+    command = law.step(TrackingState(x, 0.0, 0.0, 0.35, 0.0), TrackingReference(x + 0.1, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+                       0.02)
+    assert command.vx_mps < 0.35

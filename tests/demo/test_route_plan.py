@@ -63,16 +63,21 @@ def test_scripted_driver_follows_the_short_route_on_carpet() -> None:
     plan = short_route()
     path = expand(plan)
     robot = SimulatedRobot("indoor", 3, start_pose=(plan.start_x_m, plan.start_y_m, plan.start_yaw_rad))
-    state, t, command, worst = FollowerState(), 0.0, (0.0, 0.0), 0.0
+    state, t, command, worst, lowest_yaw = FollowerState(), 0.0, (0.0, 0.0), 0.0, 0.0
     while not state.done and t < 120:
         if round(t / 0.005) % 4 == 0:  # 50 Hz commands, 200 Hz plant
             g = robot.ground_truth()
             vx, omega, state = teach_command(path, state, g.x_m, g.y_m, g.yaw_rad)
             command = (vx, omega)
             worst = max(worst, float(np.min(np.hypot(path.x_m - g.x_m, path.y_m - g.y_m))))
+            lowest_yaw = min(lowest_yaw, g.yaw_rad)
         robot.step(*command)
         t += 0.005
     g = robot.ground_truth()
     assert state.done
     assert math.hypot(g.x_m - path.x_m[-1], g.y_m - path.y_m[-1]) < 0.08
     assert worst < 0.08
+    # the −45° and +45° turns on the spot are two turns, not one of 0° (the plan keeps them apart)
+    assert lowest_yaw < math.radians(-44.0)
+    turns = path.segment[path.turning]
+    assert len(set(turns.tolist())) == 2

@@ -208,3 +208,20 @@ def test_config_reaches_every_part() -> None:
     assert r.to_dict()["config"]["success"]["max_cross_track_m"] == 0.02
     with pytest.raises(ValueError):
         evaluate_run(TEACH, offset_run(0.03), reference=reference(t0_s=1000.0))
+
+
+def test_sweep_figure_draws_every_row(good_report, tmp_path) -> None:
+    """`retrace eval`'s summary figure: one bar per row, readable by OpenCV, larger with more rows."""
+    import cv2
+
+    from retrace.demo.figures import sweep_figure
+
+    bad = evaluate_run(TEACH, offset_run(np.linspace(0.0, 0.8, len(TEACH))), reference=reference(),
+                       keyframes=KEYFRAMES, label="bad", seed=2)
+    rows = [("main: smc indoor 0.35 m/s", aggregate([good_report])),
+            ("main: baseline indoor 0.35 m/s", aggregate([good_report, bad]))]
+    one = cv2.imread(str(sweep_figure(tmp_path / "one.png", rows[:1])))
+    two = cv2.imread(str(sweep_figure(tmp_path / "two.png", rows)))
+    assert one is not None and two is not None
+    assert two.shape[0] > one.shape[0] and two.shape[1] == one.shape[1]
+    assert (two < 128).any(axis=2).mean() > 0.01  # drawn on, not blank

@@ -26,6 +26,30 @@ def test_heading_correction_worked_example() -> None:
     assert corrections.heading_correction(d_prev, d_next, 0.5, 0.5, 1.2, 0.01, 0.1, turning=False) == 0.0
 
 
+def test_heading_innovation_removes_what_odometry_explains() -> None:
+    # the robot is believed yawed 4° clockwise of keyframes yawed 0° and 2°: odometry predicts
+    # offsets of +4° and +6°; images that show exactly that leave nothing to correct
+    believed = math.radians(-4.0)
+    prev, nxt = corrections.heading_innovations(math.radians(4.0), math.radians(6.0), believed, 0.0,
+                                                math.radians(2.0))
+    assert prev == pytest.approx(0.0, abs=1e-12) and nxt == pytest.approx(0.0, abs=1e-12)
+    # a 1° offset more than predicted is a 1° odometry heading error, across the ±π seam too
+    prev, nxt = corrections.heading_innovations(math.radians(5.0), math.radians(7.0), math.pi - 0.01,
+                                                -math.pi + 0.01, 0.0)
+    assert prev == pytest.approx(math.radians(5.0) - 0.02, abs=1e-9)
+
+
+def test_consistent_heading_rejects_a_lone_peak_and_keeps_a_real_offset() -> None:
+    gate = 6.5
+    quiet = [math.radians(v) for v in (0.3, -0.2, 0.1, 0.0)]
+    assert corrections.consistent_heading(math.radians(0.5), quiet, gate)
+    assert not corrections.consistent_heading(math.radians(-40.0), quiet, gate)  # a false NCC peak
+    offset = [math.radians(v) for v in (10.2, 9.8, 10.1)]  # a start 10° off: every frame sees it
+    assert corrections.consistent_heading(math.radians(10.0), offset, gate)
+    assert not corrections.consistent_heading(math.radians(10.0), [], gate)  # no history: gate about 0
+    assert corrections.consistent_heading(math.radians(-40.0), quiet, 0.0)  # gate 0: everything
+
+
 def test_along_path_worked_examples() -> None:
     n = 5
     rhos = {n - 2: 0.1, n - 1: 0.3, n: 0.5, n + 1: 0.2}
@@ -247,3 +271,49 @@ def test_gains_per_second_scale_with_the_frame_interval() -> None:
     per_frame = first_heading_correction(heading_innovation=False)
     per_second = first_heading_correction(heading_innovation=False, gain_rate_hz=30.0)
     assert per_frame > 0 and per_second == pytest.approx(2 * per_frame, rel=0.02)
+
+
+def test_a_false_match_does_not_turn_the_path() -> None:
+    """Frames that match with the expected offset keep the belief; one frame whose best match is
+    40 px off (a passer-by) is counted and ignored with the gate, and turns the path without it."""
+    def run(gate_deg: float) -> tuple[float, RepeatLocaliser]:
+        loc, images = make_localiser(global_localisation=False, heading_gate_deg=gate_deg)
+        t = STEP_NS
+        loc.on_odometry(t, (0.0, 0.0, 0.0))
+        loc.on_image(t + 1, images[0])
+        for _ in range(5):
+            t += 66_666_667
+            loc.on_odometry(t, (0.0, 0.0, 0.0))
+            loc.on_image(t + 1, images[0])
+        t += 66_666_667
+        loc.on_odometry(t, (0.0, 0.0, 0.0))
+        result = loc.on_image(t + 1, np.roll(images[0], -40, axis=1))
+        assert result is not None
+        return result.heading_correction_rad, loc
+
+    gated, loc = run(6.5)
+    assert gated == 0.0 and loc.rejected["heading_outside_gate"] == 1
+    ungated, loc = run(0.0)
+    assert abs(ungated) > 0.01 and loc.rejected["heading_outside_gate"] == 0
+
+
+def test_a_turn_that_reverses_is_two_turns_for_the_reference() -> None:
+    """Keyframes turning −30° then +30° in place: the remaining angle counts to the reversal, so
+    the reference brakes to a stand-still there instead of flipping ω at full rate."""
+    yaws = [0.0, *np.radians([-5, -10, -15, -20, -25, -30, -25, -20, -15, -10, -5, 0])]
+    poses = np.array([[0.0, 0.0, y] for y in yaws] + [[0.1, 0.0, 0.0], [0.2, 0.0, 0.0]])
+    path = TaughtPath(poses, 0.05)
+    assert path.turn_remaining_rad(0.0) == pytest.approx(math.radians(30.0), abs=1e-9)
+    assert path.turn_remaining_rad(3.5) == pytest.approx(math.radians(12.5), abs=1e-9)
+    assert path.turn_remaining_rad(6.0) == pytest.approx(math.radians(30.0), abs=1e-9)  # the way back
+    assert path.turn_remaining_rad(12.5) == 0.0  # driving
+    cfg = PlannerConfig()
+    state, omegas, t = ReferenceState(0.0, 0.0, 0), [], 0
+    for _ in range(400):
+        t += STEP_NS
+        state, sample = advance_reference(path, state, t, state.sigma, cfg)
+        omegas.append(sample.omega_radps)
+    omegas = np.array(omegas)
+    flip = int(np.flatnonzero(omegas > 0)[0])
+    assert omegas[:flip].min() == pytest.approx(-cfg.turn_rate_radps, abs=1e-6)  # the turn reaches its rate
+    assert abs(omegas[flip - 1]) < 0.1 and omegas[flip] < 0.1  # and slows to ~0 where it reverses

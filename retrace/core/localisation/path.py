@@ -55,6 +55,13 @@ class TaughtPath:
                                      for i in range(self.count - 1)])
         self.cumulative_m = np.concatenate([[0.0], np.cumsum(self.arc_lengths)])
         self.stop_starts = [i for i in range(self.count - 1) if self.turning[i]]
+        # a turn on the spot runs over consecutive turning segments that rotate the same way; the
+        # reference stands still where it ends (before driving on, or before turning back)
+        self.turn_run_end = list(range(self.count - 1))
+        for i in range(self.count - 3, -1, -1):
+            if (self.turning[i] and self.turning[i + 1]
+                    and np.sign(self.yaw_spans[i]) * np.sign(self.yaw_spans[i + 1]) >= 0):
+                self.turn_run_end[i] = self.turn_run_end[i + 1]
 
     # ------------------------------------------------------------------ geometry
     def _hermite(self, i: int, u: float) -> tuple[tuple[float, float], tuple[float, float], tuple[float, float]]:
@@ -107,6 +114,14 @@ class TaughtPath:
         """Arc length (m) from the start to λ (turns on the spot add none)."""
         i, u = self.split(lam)
         return float(self.cumulative_m[i] + u * self.arc_lengths[i])
+
+    def turn_remaining_rad(self, lam: float) -> float:
+        """Radians from λ (on a turn on the spot) to where that turn ends or reverses; 0 elsewhere."""
+        i, u = self.split(lam)
+        if not self.turning[i]:
+            return 0.0
+        rest = float(np.sum(np.abs(self.yaw_spans[i + 1:self.turn_run_end[i] + 1])))
+        return (1.0 - u) * abs(float(self.yaw_spans[i])) + rest
 
     def distance_to_stop(self, lam: float, loop: bool) -> float:
         """Metres from λ to the next point where the reference must stand still (turn or end)."""

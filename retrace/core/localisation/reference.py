@@ -87,7 +87,7 @@ def advance_reference(
     if path.turning[i] and sigma < end:
         # Turn on the spot: ω ramps up and down with turn_accel, v = 0.
         speed = 0.0
-        remaining = (i + 1.0 - sigma) * abs(path.yaw_spans[i])
+        remaining = path.turn_remaining_rad(sigma)  # to the end of the turn, or where it reverses
         allowed = min(config.turn_rate_radps, braking_speed(remaining, config.turn_accel_radps2, dt))
         allowed = max(allowed, min(config.creep_speed_mps, config.turn_accel_radps2 * dt))
         turn_rate = min(allowed, state.turn_rate_radps + config.turn_accel_radps2 * dt)
