@@ -143,3 +143,17 @@ def test_teach_trajectory_path_and_errors() -> None:
         taught_path(np.zeros((5, 2)))
     with pytest.raises(ValueError):
         project(path, np.zeros(4))
+
+
+def test_a_turn_on_the_spot_that_turns_back_is_flagged() -> None:
+    """Drive 1 m, turn −45° and back +45° where the robot stands, drive on: the vertex keeps its
+    heading, yet the robot turned 90° there, so its segments are turn-on-spot ones."""
+    n_turn = 40
+    x = np.concatenate((np.linspace(0, 1, 51), np.full(n_turn, 1.0), np.linspace(1.02, 2.0, 50)))
+    y = np.zeros(x.size)
+    half = n_turn // 2
+    there_and_back = np.concatenate((np.linspace(0, -math.pi / 4, half), np.linspace(-math.pi / 4, 0, half)))
+    yaw = np.concatenate((np.zeros(51), there_and_back, np.zeros(50)))
+    path = taught_path(Trajectory(np.arange(x.size) * 0.05, x, y, yaw))
+    flagged = np.flatnonzero(path.turn_on_spot)
+    assert flagged.size > 0 and np.all(np.abs(path.s_m[flagged] - 1.0) <= 0.06 + 0.02 + 1e-9)

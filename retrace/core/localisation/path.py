@@ -15,6 +15,10 @@ import numpy as np
 
 from retrace.core.localisation.se2 import Pose, wrap
 
+#: A turn on the spot counts as done within this heading of its end (Dall'Osto et al.'s Jackal
+#: goal_theta_tolerance is of this order; reference §7.4).
+TURN_TOLERANCE_RAD = math.radians(1.0)
+
 
 @dataclasses.dataclass(frozen=True)
 class PathSample:
@@ -172,16 +176,27 @@ class TaughtPath:
         ab = self.poses[i + 1, :2] - a
         return float(((pose[0] - a[0]) * ab[0] + (pose[1] - a[1]) * ab[1]) / (self.chords[i] ** 2))
 
+    def _reached(self, i: int, u: float) -> bool:
+        """Whether segment i is done at u: u ≥ 1, or within TURN_TOLERANCE_RAD of a turn's end
+        (a turning goal is reached within a heading tolerance, reference §7.4; without it a robot
+        that stops 0.2° short of a turn's reversal would never be past it)."""
+        if u >= 1.0:
+            return True
+        if not self.turning[i]:
+            return False
+        span = abs(float(self.yaw_spans[i]))
+        return span > 1e-9 and (1.0 - u) * span <= TURN_TOLERANCE_RAD
+
     def locate(self, pose: Pose, segment: int) -> tuple[int, float, float]:
         """From a hint segment, the segment and u of ``pose`` (taught frame) and its distance off path.
 
-        Advances while u ≥ 1 (goal reached), steps back while u < 0 on driving segments; u is
-        left unclipped so callers see "before"/"past".
+        Advances while the segment is done (u ≥ 1, or a turn within its tolerance), steps back
+        while u < 0 on driving segments; u is left unclipped so callers see "before"/"past".
         """
         i = min(max(segment, 0), self.count - 2)
         u = self.segment_progress(i, pose)
         for _ in range(self.count):
-            if u >= 1.0 and i < self.count - 2:
+            if self._reached(i, u) and i < self.count - 2:
                 i += 1
                 u = self.segment_progress(i, pose)
             elif (u < 0.0 and i > 0 and not self.turning[i] and not self.turning[i - 1]

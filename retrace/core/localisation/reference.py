@@ -13,11 +13,13 @@ from __future__ import annotations
 import dataclasses
 import math
 
-from retrace.core.localisation.path import TaughtPath
+from retrace.core.localisation.path import TURN_TOLERANCE_RAD, TaughtPath
 from retrace.core.planner_config import PlannerConfig
 
 #: Half-width of the central difference used for dκ/ds (m).
 CURVATURE_STEP_M = 0.05
+#: How far short of a turn's end (in λ) the reference waits for the robot to finish the turn.
+TURN_HOLD = 1e-6
 #: Longest step between odometry messages that is integrated as such (s).
 MAX_STEP_S = 0.2
 
@@ -92,6 +94,13 @@ def advance_reference(
         allowed = max(allowed, min(config.creep_speed_mps, config.turn_accel_radps2 * dt))
         turn_rate = min(allowed, state.turn_rate_radps + config.turn_accel_radps2 * dt)
         sigma = path.advance(sigma, 0.0, turn_rate * dt, stop_at_turns=False)
+        # the reference waits where the turn ends or reverses until the robot has turned that far
+        last = path.turn_run_end[i]
+        run_end = last + 1.0
+        tolerance = min(1.0, TURN_TOLERANCE_RAD / max(abs(float(path.yaw_spans[last])), 1e-9))
+        if robot_lambda < run_end - tolerance and sigma >= run_end - TURN_HOLD:
+            # held just short of the end (so it stays on this turn), standing still: ω_d = 0
+            sigma, turn_rate = run_end - TURN_HOLD, 0.0
     else:
         to_stop = path.distance_to_stop(sigma, config.loop)
         allowed = min(config.speed_mps, braking_speed(to_stop, config.accel_mps2, dt))

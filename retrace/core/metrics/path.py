@@ -84,18 +84,32 @@ def taught_path(
         # leaves it in that direction.
         last_of_group = np.concatenate((np.flatnonzero(keep)[1:] - 1, [len(xy) - 1]))
         vertex_yaw = yaw[last_of_group]
-    turn = _turn_on_spot_segments(s, vertex_yaw, config)
+    # heading turned while standing on each vertex (its merged samples): a −45°/+45° pair on the
+    # spot leaves the vertex heading where it was, but turned 90° there
+    turned_in_place = np.zeros(len(vertices))
+    if yaw is not None and len(yaw) > 1:
+        group = np.cumsum(keep) - 1
+        same = group[1:] == group[:-1]
+        np.add.at(turned_in_place, group[1:][same], np.abs(np.diff(np.unwrap(yaw)))[same])
+    turn = _turn_on_spot_segments(s, vertex_yaw, config, turned_in_place)
     return TaughtPath(vertices, s, vertex_yaw, heading, turn, seg, seg_len)
 
 
-def _turn_on_spot_segments(s_m: FloatArray, vertex_yaw_rad: FloatArray, config: MetricsConfig) -> NDArray[np.bool_]:
-    """Segments whose ends see a net heading change > threshold within ±r_turn of arc length (§3.3)."""
+def _turn_on_spot_segments(s_m: FloatArray, vertex_yaw_rad: FloatArray, config: MetricsConfig,
+                           turned_in_place_rad: FloatArray | None = None) -> NDArray[np.bool_]:
+    """Segments whose ends see a heading change > threshold within ±r_turn of arc length (§3.3).
+
+    The change is the total one (Σ|Δψ|), not the net one: a −45° turn followed on the spot by a
+    +45° turn changes the heading by 90° where it stands, though it ends where it began."""
     yaw = np.unwrap(vertex_yaw_rad)
     radius = config.turn_on_spot_radius_m
     lo = np.searchsorted(s_m, s_m - radius, side="left")
     hi = np.searchsorted(s_m, s_m + radius, side="right") - 1
-    # Net heading change across the window (a turn on the spot accumulates monotonically).
-    change = np.abs(yaw[hi] - yaw[lo])
+    total = np.concatenate([[0.0], np.cumsum(np.abs(np.diff(yaw)))])
+    change = total[hi] - total[lo]
+    if turned_in_place_rad is not None:
+        in_place = np.concatenate([[0.0], np.cumsum(turned_in_place_rad)])
+        change = change + in_place[hi + 1] - in_place[lo]
     vertex_turn = change > config.turn_on_spot_heading_change_rad
     return vertex_turn[:-1] | vertex_turn[1:]
 
