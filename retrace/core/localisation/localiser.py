@@ -173,6 +173,11 @@ class RepeatLocaliser:
                 return self._stop_sample()
         self.reference, sample = advance_reference(
             self.path, self.reference, stamp_ns, self.progress_lambda, self.config)
+        # Standing at a turn on the spot, the robot is where the reference is: its heading (which
+        # the SMC does not regulate at rest) must not hold it a turn behind, nor pin the reference.
+        ahead = self.path.split(self.reference.sigma)[0]
+        if ahead > self.segment and bool(np.all(self.path.turning[self.segment:ahead])):
+            self.segment, self.u = ahead, 0.0
         return self._to_odom(sample)
 
     def _at_end(self) -> bool:

@@ -182,7 +182,7 @@ class TaughtPath:
         that stops 0.2° short of a turn's reversal would never be past it)."""
         if u >= 1.0:
             return True
-        if not self.turning[i]:
+        if not self.turning[i] or self.turn_run_end[i] != i:  # the tolerance is for a turn's end
             return False
         span = abs(float(self.yaw_spans[i]))
         return span > 1e-9 and (1.0 - u) * span <= TURN_TOLERANCE_RAD

@@ -20,6 +20,8 @@ from retrace.core.planner_config import PlannerConfig
 CURVATURE_STEP_M = 0.05
 #: How far short of a turn's end (in λ) the reference waits for the robot to finish the turn.
 TURN_HOLD = 1e-6
+#: The longest the reference waits there (s of stamps), then it goes on regardless.
+TURN_HOLD_MAX_S = 1.0
 #: Longest step between odometry messages that is integrated as such (s).
 MAX_STEP_S = 0.2
 
@@ -32,6 +34,7 @@ class ReferenceState:
     speed_mps: float = 0.0
     stamp_ns: int | None = None
     turn_rate_radps: float = 0.0  # magnitude while turning on the spot
+    held_since_ns: int | None = None  # waiting at the end of a turn since
 
 
 @dataclasses.dataclass(frozen=True)
@@ -86,6 +89,7 @@ def advance_reference(
     i, _ = path.split(sigma)
     end = path.count - 1.0
     turn_rate = 0.0
+    held_since: int | None = None
     if path.turning[i] and sigma < end:
         # Turn on the spot: ω ramps up and down with turn_accel, v = 0.
         speed = 0.0
@@ -99,8 +103,12 @@ def advance_reference(
         run_end = last + 1.0
         tolerance = min(1.0, TURN_TOLERANCE_RAD / max(abs(float(path.yaw_spans[last])), 1e-9))
         if robot_lambda < run_end - tolerance and sigma >= run_end - TURN_HOLD:
-            # held just short of the end (so it stays on this turn), standing still: ω_d = 0
-            sigma, turn_rate = run_end - TURN_HOLD, 0.0
+            # held just short of the end (so it stays on this turn), standing still: ω_d = 0. A
+            # robot that settles short of the end (its heading is not what the SMC regulates) is
+            # waited for TURN_HOLD_MAX_S at most.
+            held_since = stamp_ns if state.held_since_ns is None else state.held_since_ns
+            if (stamp_ns - held_since) * 1e-9 < TURN_HOLD_MAX_S:
+                sigma, turn_rate = run_end - TURN_HOLD, 0.0
     else:
         to_stop = path.distance_to_stop(sigma, config.loop)
         allowed = min(config.speed_mps, braking_speed(to_stop, config.accel_mps2, dt))
@@ -132,4 +140,5 @@ def advance_reference(
             omega = math.copysign(config.max_omega_radps, omega)
     sample = ReferenceSample(s.x_m, s.y_m, s.yaw_rad, vx, omega, s.direction * accel, alpha,
                              round(sigma), sigma / max(path.count - 1, 1), False)
-    return ReferenceState(sigma, speed, stamp_ns, turn_rate), sample
+    held = held_since is not None and sigma == path.turn_run_end[i] + 1.0 - TURN_HOLD
+    return ReferenceState(sigma, speed, stamp_ns, turn_rate, held_since if held else None), sample

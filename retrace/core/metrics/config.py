@@ -49,6 +49,9 @@ class MetricsConfig:
     #: ``turn_on_spot_heading_change_rad`` within ±``turn_on_spot_radius_m`` of arc length.
     turn_on_spot_radius_m: float = 0.06
     turn_on_spot_heading_change_rad: float = math.radians(45.0)
+    #: A repeat turns on the spot a few cm from where the teach did, so samples matched within
+    #: this arc length of a turn-on-spot segment have their e_ψ reported with the turn's.
+    turn_on_spot_margin_m: float = 0.15
     # §4 keyframe assignment (QVPR/teach-repeat ground_truth_post_processing.py).
     keyframe_window_fraction: float = 0.2
     keyframe_heading_gate_rad: float = math.radians(30.0)

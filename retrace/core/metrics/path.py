@@ -38,6 +38,8 @@ class TaughtPath:
     #: (M, 2) segment vectors e_j = P_{j+1} − P_j and (M,) their lengths |e_j|.
     segment_vector_m: FloatArray
     segment_length_m: FloatArray
+    #: (M,) segments within ``turn_on_spot_margin_m`` of a turn-on-spot one (None: the turns only).
+    turn_on_spot_zone: NDArray[np.bool_] | None = None
 
     @property
     def length_m(self) -> float:
@@ -92,7 +94,16 @@ def taught_path(
         same = group[1:] == group[:-1]
         np.add.at(turned_in_place, group[1:][same], np.abs(np.diff(np.unwrap(yaw)))[same])
     turn = _turn_on_spot_segments(s, vertex_yaw, config, turned_in_place)
-    return TaughtPath(vertices, s, vertex_yaw, heading, turn, seg, seg_len)
+    return TaughtPath(vertices, s, vertex_yaw, heading, turn, seg, seg_len,
+                      _near(s, turn, config.turn_on_spot_margin_m))
+
+
+def _near(s_m: FloatArray, flagged: NDArray[np.bool_], margin_m: float) -> NDArray[np.bool_]:
+    """Segments whose arc-length interval is within ``margin_m`` of a flagged segment's."""
+    zone = flagged.copy()
+    for j in np.flatnonzero(flagged):
+        zone |= (s_m[1:] >= s_m[j] - margin_m) & (s_m[:-1] <= s_m[j + 1] + margin_m)
+    return zone
 
 
 def _turn_on_spot_segments(s_m: FloatArray, vertex_yaw_rad: FloatArray, config: MetricsConfig,
@@ -211,5 +222,7 @@ def path_heading_errors(path: TaughtPath, projection: PathProjection, yaw_rad: F
 
 
 def on_turn_on_spot(path: TaughtPath, projection: PathProjection) -> NDArray[np.bool_]:
-    """True for samples matched to a turn-on-spot segment (their e_ψ is reported apart)."""
-    return path.turn_on_spot[projection.segment_index]
+    """True for samples matched to (or within the margin of) a turn-on-spot segment: their e_ψ
+    is reported apart, the path heading being undefined where the robot turns in place."""
+    zone = path.turn_on_spot if path.turn_on_spot_zone is None else path.turn_on_spot_zone
+    return zone[projection.segment_index]
