@@ -69,13 +69,21 @@ def teach_command(
         k += 1
     dx, dy = float(path.x_m[k]) - x_m, float(path.y_m[k]) - y_m
     distance = math.hypot(dx, dy)
-    alpha = wrap_angle(math.atan2(dy, dx) - yaw_rad)
+    aim_x, aim_y = dx, dy
+    if k == end and distance < params.lookahead_m:
+        # near the end of a part, aim past it along its last heading: pure pursuit on a point
+        # that collapses onto the robot swings the heading (the end pose is where a turn starts)
+        extra = params.lookahead_m - distance
+        aim_x += extra * math.cos(float(path.yaw_rad[end]))
+        aim_y += extra * math.sin(float(path.yaw_rad[end]))
+    alpha = wrap_angle(math.atan2(aim_y, aim_x) - yaw_rad)
     speed = params.speed_mps
     if k == end:  # slow down into the end of a moving part (before a turn or the goal)
         speed = min(speed, max(0.05, 1.2 * distance))
-        if distance < params.goal_tolerance_m:
+        ahead = dx * math.cos(float(path.yaw_rad[end])) + dy * math.sin(float(path.yaw_rad[end]))
+        if distance < params.goal_tolerance_m or ahead <= 0.0:  # there, or level with it
             return 0.0, 0.0, FollowerState(end, end >= n - 1)
     if abs(alpha) > math.radians(60):  # badly misaligned: turn towards the path first
         return 0.0, math.copysign(params.turn_rate_radps, alpha), FollowerState(i, False)
-    omega = 2.0 * speed * math.sin(alpha) / max(distance, 1e-3)  # pure pursuit curvature × speed
+    omega = 2.0 * speed * math.sin(alpha) / max(math.hypot(aim_x, aim_y), 1e-3)  # pure pursuit curvature × speed
     return speed, omega, FollowerState(i, False)

@@ -76,6 +76,7 @@ def test_scripted_driver_follows_the_short_route_on_carpet() -> None:
     g = robot.ground_truth()
     assert state.done
     assert math.hypot(g.x_m - path.x_m[-1], g.y_m - path.y_m[-1]) < 0.08
+    assert abs(math.remainder(g.yaw_rad - path.yaw_rad[-1], math.tau)) < math.radians(5.0)  # no swing at the end
     assert worst < 0.08
     # the −45° and +45° turns on the spot are two turns, not one of 0° (the plan keeps them apart)
     assert lowest_yaw < math.radians(-44.0)

@@ -68,3 +68,17 @@ def test_command_activity_counts_chattering() -> None:
     capped = command_activity(Commands(t, np.full(101, 0.35), omega), MetricsConfig(command_max_speed_mps=0.35))
     assert capped.saturated_fraction == 1.0
     assert math.isnan(command_activity(Commands([0.0], [0.0], [0.0])).tv_speed_mps_per_s)
+
+
+def test_a_step_back_on_a_turn_on_the_spot_is_not_backtracking() -> None:
+    """Turning in place, the centre circles the ICR and the taught path has a small loop there:
+    the projection may step back by the loop's length, which is not the robot going back."""
+    s = np.concatenate((np.linspace(0, 5, 101), [5.0, 4.75, 4.8, 5.0], np.linspace(5.05, 10, 100)))
+    turn = np.zeros(s.size, dtype=bool)
+    turn[101:105] = True
+    d = np.full(s.size, 0.02)
+    travelled = np.linspace(0, 10, s.size)
+    flagged = stability(travelled, d, s, np.zeros(s.size), turn, 10.0)
+    unflagged = stability(travelled, d, s, np.zeros(s.size), np.zeros(s.size, dtype=bool), 10.0)
+    assert flagged.max_backtrack_m < 0.01 and flagged.s3_progress
+    assert unflagged.max_backtrack_m == pytest.approx(0.25) and not unflagged.s3_progress

@@ -95,7 +95,11 @@ def stability(
     settle = settling_distance(travelled_m, d, config.settling_tolerance_m, config.settling_hold_m)
     off_path_start = d.size > 0 and d[0] > config.settling_tolerance_m
     s2 = (not np.isnan(settle)) if off_path_start else None
-    backtrack = max_backtrack_m(s_m)
+    # a turn on the spot is a small loop of the taught path (the centre circles the ICR), where
+    # the projection can step back a loop's length without the robot going back: skip it
+    turning = np.asarray(turn_on_spot, dtype=bool)
+    s_all = np.asarray(s_m, dtype=float)
+    backtrack = max_backtrack_m(s_all[~turning] if turning.size == s_all.size and (~turning).any() else s_all)
     progress = float(np.max(s_m) / path_length_m) if d.size and path_length_m > 0 else NAN
     s3 = backtrack <= config.max_backtrack_m and progress >= config.min_progress_fraction
     travelled = np.asarray(travelled_m, dtype=float)
