@@ -77,10 +77,11 @@ def sweep_figure(path: str | Path, rows: Sequence[tuple[str, Mapping[str, Any]]]
     ax.barh(y, np.nan_to_num(means), color=colours, alpha=0.8)
     ax.errorbar(means, y, xerr=[np.nan_to_num(means - low), np.nan_to_num(high - means)], fmt="none",
                 ecolor="k", capsize=3, lw=1)
-    for yi, (_, summary), mean in zip(y, rows, means, strict=True):
+    for yi, (_, summary), mean, top in zip(y, rows, means, high, strict=True):
         unstable = "" if summary["stability"] == "stable" else ", unstable"
         text = f"{summary['successes']}/{summary['n_runs']} ok{unstable}"
-        ax.text((0 if np.isnan(mean) else mean) + 0.2, yi, text, va="center", fontsize=8)
+        right = np.nanmax([0.0, mean, top])  # past the whisker
+        ax.text(right + 0.15, yi, text, va="center", fontsize=8)
     for terrain, value in PAPER_MEAN_DISTANCE_M.items():
         ax.axvline(value * 100, color="tab:green" if terrain == "indoor" else "tab:olive", ls="--", lw=1,
                    label=f"paper, SMC, {terrain}: {value * 100:.1f} cm")
@@ -88,7 +89,8 @@ def sweep_figure(path: str | Path, rows: Sequence[tuple[str, Mapping[str, Any]]]
     ax.invert_yaxis()
     ax.set_xlabel("mean cross-track error to the taught path, reading (i) [cm]")
     ax.set_title(title or "retrace eval: SMC (blue) and baseline (orange)")
-    ax.legend(loc="lower right", fontsize=8)
+    ax.set_xlim(0, np.nanmax([1.0, *np.nan_to_num(high), *[v * 100 for v in PAPER_MEAN_DISTANCE_M.values()]]) * 1.35)
+    ax.legend(loc="upper right", fontsize=8)
     ax.grid(axis="x", alpha=0.3)
     fig.tight_layout()
     out = Path(path)
