@@ -185,7 +185,12 @@ class TaughtPath:
         if not self.turning[i] or self.turn_run_end[i] != i:  # the tolerance is for a turn's end
             return False
         span = abs(float(self.yaw_spans[i]))
-        return span > 1e-9 and (1.0 - u) * span <= TURN_TOLERANCE_RAD
+        return span <= 1e-9 or (1.0 - u) * span <= TURN_TOLERANCE_RAD
+
+    def turn_finished(self, lam: float, last: int) -> bool:
+        """Whether λ is past the end of the turn whose last segment is ``last``, within the
+        tolerance of ``locate`` (so the reference waits exactly as long as the localiser would)."""
+        return lam >= last + 1.0 or (lam >= last and self._reached(last, lam - last))
 
     def locate(self, pose: Pose, segment: int) -> tuple[int, float, float]:
         """From a hint segment, the segment and u of ``pose`` (taught frame) and its distance off path.

@@ -13,7 +13,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
-from retrace.core.localisation.path import TURN_TOLERANCE_RAD, TaughtPath
+from retrace.core.localisation.path import TaughtPath
 from retrace.core.planner_config import PlannerConfig
 
 #: Half-width of the central difference used for dκ/ds (m).
@@ -101,8 +101,7 @@ def advance_reference(
         # the reference waits where the turn ends or reverses until the robot has turned that far
         last = path.turn_run_end[i]
         run_end = last + 1.0
-        tolerance = min(1.0, TURN_TOLERANCE_RAD / max(abs(float(path.yaw_spans[last])), 1e-9))
-        if robot_lambda < run_end - tolerance and sigma >= run_end - TURN_HOLD:
+        if not path.turn_finished(robot_lambda, last) and sigma >= run_end - TURN_HOLD:
             # held just short of the end (so it stays on this turn), standing still: ω_d = 0. A
             # robot that settles short of the end (its heading is not what the SMC regulates) is
             # waited for TURN_HOLD_MAX_S at most.
