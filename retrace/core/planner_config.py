@@ -45,6 +45,7 @@ class PlannerConfig:
     heading_gain: float = 0.1
     heading_innovation: bool = True  # use image offset minus the offset odometry predicts
     heading_gate_deg: float = 6.5  # a heading innovation beyond this is a false match (0: no gate)
+    correction_min_correlation: float = 0.2  # no corrections from a frame whose best ρ is below
     gain_rate_hz: float = 0.0  # 0: gains per frame (paper); > 0: per frame at this rate, scaled by frame interval
     search_neighbours: int = 3  # K_s: match 2·K_s + 3 keyframes around the next goal
     turning_ratio: float = 0.5  # segment is a turn on the spot if shorter than ratio · τ_s
@@ -108,7 +109,8 @@ class PlannerConfig:
     @classmethod
     def paper(cls) -> PlannerConfig:
         """Table 1 exactly, with the public code's heading correction (raw offsets, no gate)."""
-        return cls(heading_gain=0.01, heading_innovation=False, heading_gate_deg=0.0)
+        return cls(heading_gain=0.01, heading_innovation=False, heading_gate_deg=0.0,
+                   correction_min_correlation=0.0)
 
     def image_keys(self) -> dict[str, Any]:
         """The parameters that must be the same in teach and repeat (images comparable)."""

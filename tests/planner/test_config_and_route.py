@@ -26,7 +26,7 @@ from retrace.route.info import draw, summarise
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def test_defaults_are_table_1_but_the_heading_correction() -> None:
+def test_defaults_are_table_1_but_the_corrections() -> None:
     c = PlannerConfig()
     assert (c.image_width_px, c.image_height_px, c.patch_size_px, c.search_range_px) == (115, 44, 9, 75)
     assert (c.correlation_threshold, c.fov_deg, c.keyframe_distance_m, c.keyframe_angle_deg) == (0.1, 75.0, 0.1, 5.0)
@@ -35,7 +35,9 @@ def test_defaults_are_table_1_but_the_heading_correction() -> None:
     paper = PlannerConfig.paper()
     assert (paper.path_gain, paper.heading_gain, paper.heading_innovation, paper.heading_gate_deg) == (
         0.01, 0.01, False, 0.0)
-    assert dataclasses.replace(paper, heading_gain=0.1, heading_innovation=True, heading_gate_deg=6.5) == c
+    assert (c.correction_min_correlation, paper.correction_min_correlation) == (c.lost_correlation, 0.0)
+    assert dataclasses.replace(paper, heading_gain=0.1, heading_innovation=True, heading_gate_deg=6.5,
+                               correction_min_correlation=c.lost_correlation) == c
 
 
 def test_paper_flag_starts_from_table_1() -> None:

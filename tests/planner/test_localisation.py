@@ -297,6 +297,28 @@ def test_a_false_match_does_not_turn_the_path() -> None:
     assert abs(ungated) > 0.01 and loc.rejected["heading_outside_gate"] == 0
 
 
+def test_a_frame_that_barely_matches_does_not_correct() -> None:
+    """A view mostly blocked (a person in front of the camera at the route's end) still correlates
+    above ρ̄ = 0.1 but below the lost threshold: it must not turn or slide the path, while the
+    public code's rule (no minimum) uses it."""
+    def run(minimum: float) -> tuple[float, float, RepeatLocaliser]:
+        loc, images = make_localiser(global_localisation=False, correction_min_correlation=minimum)
+        loc.on_odometry(STEP_NS, (0.0, 0.0, 0.0))
+        loc.on_image(STEP_NS + 1, images[0])
+        loc.on_odometry(2 * STEP_NS, (0.0, 0.0, 0.0))  # at keyframe 0: Δθ is its offset alone
+        noise = np.random.default_rng(3).standard_normal(images[0].shape)
+        blocked = 0.17 * np.roll(images[0], 5, axis=1) + noise
+        result = loc.on_image(2 * STEP_NS + 1, patch_normalise(blocked))
+        assert result is not None
+        return max(result.correlations), result.heading_correction_rad, loc
+
+    best, heading, loc = run(PlannerConfig().correction_min_correlation)
+    assert PlannerConfig().lost_correlation > best > PlannerConfig().correlation_threshold
+    assert heading == 0.0 and loc.rejected["correction_weak_match"] == 1
+    _, heading, loc = run(0.0)
+    assert heading != 0.0 and loc.rejected["correction_weak_match"] == 0
+
+
 def test_a_turn_that_reverses_is_two_turns_for_the_reference() -> None:
     """Keyframes turning −30° then +30° in place: the remaining angle counts to the reversal, so
     the reference brakes to a stand-still there instead of flipping ω at full rate."""

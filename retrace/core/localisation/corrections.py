@@ -12,6 +12,9 @@ innovation more than ``heading_gate_deg`` from the median of the last frames' is
 Measured on the demo route in simulation (indoor, 0.35 m/s, seeds 1–4, 10 Hz camera): mean
 cross-track 4.7 cm with Table 1's K_θ = 0.01 and raw offsets; 3.0 cm gated with K_θ = 0.05;
 2.8 cm with innovation, gate and K_θ = 0.1 (the defaults).
+A frame whose best correlation is below ``correction_min_correlation`` (the lost threshold, 0.2)
+makes no correction: a view mostly blocked by a person still correlates above ρ̄ = 0.1 and its
+consistent false offsets pass the gate.
 Along-path: centroid of the thresholded, normalised correlations over teach images
 n−SR'−1 … n+SR' with weights (j − n) + 0.5, minus odometry's (u − 0.5); d_c = −K_p·pos·Δg.
 """

@@ -294,7 +294,9 @@ class RepeatLocaliser:
         matched = int(indices[int(np.argmax(eligible))])
         rc = d_c = pull = 0.0
         turning = bool(self.path.turning[self.segment])
-        if self.state == REPEATING and not turning:
+        if best < cfg.correction_min_correlation:
+            self.rejected["correction_weak_match"] += 1
+        elif self.state == REPEATING and not turning:
             # Gains act per frame (reference §7.5); with gain_rate_hz they are per frame at that rate,
             # so a slower camera corrects as fast per second (reference §11 item 8).
             rate = 1.0 if cfg.gain_rate_hz <= 0 else min(3.0, self.frame_interval_s * cfg.gain_rate_hz)
