@@ -34,6 +34,9 @@ class BusConfig:
     extra: tuple[tuple[str, Any], ...] = ()
     #: Local rendezvous endpoint; None: RETRACE_RENDEZVOUS or the default (see bus.session).
     rendezvous: str | None = None
+    #: Whether this session may become the host's rendezvous (processes) or only joins it (tools:
+    #: a short-lived tool holding it would leave a launcher that starts meanwhile off it for good).
+    hold_rendezvous: bool = True
 
     @classmethod
     def from_env(cls) -> BusConfig:

@@ -247,8 +247,25 @@ class Bus:
         parameters: dict[str, str] | None = None,
         payload: bytes | None = None,
         timeout_s: float = 2.0,
+        until_answered: bool = False,
     ) -> list[M]:
-        """Query ``key_expr`` and return every valid reply of type ``cls`` (errors are logged)."""
+        """Query ``key_expr`` and return every valid reply of type ``cls`` (errors are logged).
+
+        ``until_answered``: ask again (every 0.1 s) until someone answers or ``timeout_s`` is up.
+        A tool that has just joined may not yet know the route to a far queryable (two routers
+        away on another machine), and zenoh then answers a get at once with nothing.
+        """
+        end = time.monotonic() + timeout_s
+        while True:
+            out = self._request_once(key_expr, cls, parameters, payload, max(0.2, end - time.monotonic()))
+            if out or not until_answered or time.monotonic() + 0.1 >= end:
+                return out
+            time.sleep(0.1)
+
+    def _request_once(
+        self, key_expr: str, cls: type[M], parameters: dict[str, str] | None, payload: bytes | None,
+        timeout_s: float,
+    ) -> list[M]:
         selector = zenoh.Selector(key_expr, parameters or {}) if parameters else key_expr
         out: list[M] = []
         kwargs: dict[str, Any] = {"timeout": timeout_s, "consolidation": zenoh.ConsolidationMode.NONE}
@@ -310,11 +327,14 @@ def _open_session(config: BusConfig) -> zenoh.Session:
     Without a Zenoh config file, every session either listens on the rendezvous endpoint (the
     first one on the host) or connects to it, in addition to its own endpoints; so local tools
     such as ``retrace status`` always find the local processes. ``RETRACE_RENDEZVOUS=off``
-    disables it (then only explicit endpoints are used).
+    disables it (then only explicit endpoints are used). A session with ``hold_rendezvous`` off
+    (command-line tools) only connects to it, and waits in the background for its holder.
     """
     rendezvous = config.rendezvous or os.environ.get("RETRACE_RENDEZVOUS", DEFAULT_RENDEZVOUS)
     if config.config_file or rendezvous in ("", "off"):
         return zenoh.open(build_zenoh_config(config))
+    if not config.hold_rendezvous:
+        return zenoh.open(build_zenoh_config(dataclasses.replace(config, connect=(*config.connect, rendezvous))))
     try:
         return zenoh.open(build_zenoh_config(
             dataclasses.replace(config, listen=(*config.listen, rendezvous))))

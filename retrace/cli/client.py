@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import logging
 import os
 
@@ -28,4 +29,6 @@ def open_client_bus(args: argparse.Namespace) -> Bus:
     """A bus for a short-lived tool; Zenoh's own logs stay quiet unless asked for."""
     logging.basicConfig(level=os.environ.get("RETRACE_LOG_LEVEL", "WARNING").upper(),
                         format="%(levelname)s %(name)s: %(message)s")
-    return Bus(args.robot, bus_config_from_args(args))
+    # A tool joins the host's rendezvous but never holds it: a launcher starting while a tool runs
+    # would otherwise be left off it, and every later tool on that host an island.
+    return Bus(args.robot, dataclasses.replace(bus_config_from_args(args), hold_rendezvous=False))

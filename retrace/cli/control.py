@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-import time
 
 from retrace import messages
 from retrace.bus.keys import parse_liveliness
@@ -36,13 +35,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _select(bus: Bus, params: dict[str, str], timeout_s: float) -> messages.ServiceReply | None:
     replies = bus.request(bus.keys.singleton_service("control", "select"), messages.ServiceReply,
-                          payload=pack_params(params), timeout_s=timeout_s)
+                          payload=pack_params(params), timeout_s=timeout_s, until_answered=True)
     return replies[0] if replies else None
 
 
 def _gains(bus: Bus, name: str, params: dict[str, str], timeout_s: float) -> list[messages.ServiceReply]:
     return bus.request(bus.keys.service_pattern("gains", kind="controller", name=name), messages.ServiceReply,
-                       payload=pack_params(params), timeout_s=timeout_s)
+                       payload=pack_params(params), timeout_s=timeout_s, until_answered=True)
 
 
 def parse_assignments(items: list[str]) -> dict[str, str]:
@@ -60,7 +59,6 @@ def main(argv: list[str] | None = None) -> int:
     """Run one action; 0 if accepted, 1 if refused or unanswered, 2 for bad usage."""
     args = build_parser().parse_args(argv)
     with open_client_bus(args) as bus:
-        time.sleep(0.1)  # join the network before asking
         if args.action == "use":
             reply = _select(bus, {"name": args.controller}, args.timeout_s)
             if reply is None:

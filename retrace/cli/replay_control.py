@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-import time
 
 from retrace import messages
 from retrace.cli.client import add_client_arguments, open_client_bus
@@ -37,14 +36,9 @@ def main(argv: list[str] | None = None) -> int:
     request = ";".join(f"{k}={v}" for k, v in params.items()).encode()
     with open_client_bus(args) as bus:
         key = bus.keys.singleton_service("replay", "control")
-        end = time.monotonic() + args.timeout
-        replies: list[messages.ServiceReply] = []
-        while not replies and time.monotonic() < end:
-            # Sent as the payload: Bus.serve reads selector parameters with an API zenoh lacks.
-            replies = bus.request(key, messages.ServiceReply, payload=request,
-                                  timeout_s=max(0.2, end - time.monotonic()))
-            if not replies:
-                time.sleep(0.1)
+        # Sent as the payload: Bus.serve reads selector parameters with an API zenoh lacks.
+        replies = bus.request(key, messages.ServiceReply, payload=request, timeout_s=args.timeout,
+                              until_answered=True)
     if not replies:
         print(f"retrace replay-control: no replayer answered on {key}", file=sys.stderr)
         return 1

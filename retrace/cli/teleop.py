@@ -72,7 +72,7 @@ def main(argv: list[str] | None = None) -> int:
     if not sys.stdin.isatty():
         print("retrace teleop: needs a terminal on stdin", file=sys.stderr)
         return 2
-    bus = Bus(args.robot, BusConfig.from_env())
+    bus = Bus(args.robot, dataclasses.replace(BusConfig.from_env(), hold_rendezvous=False))  # a tool: joins only
     pub = bus.publisher(args.stream, messages.VelocityCommand, command=True)
     cmd: TeleopCommand | None = TeleopCommand()
     fd = sys.stdin.fileno()

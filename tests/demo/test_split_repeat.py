@@ -2,7 +2,7 @@
 camera, control selector and a recorder run on the "robot"; planner and SMC on the "laptop",
 over Zenoh TCP. The link is cut mid-repeat: the robot stops within 0.25 s. When it comes back
 nothing moves the robot — no stale command, and no controller the selector lost is re-selected
-by itself — until the operator says `retrace control use smc` (on the robot); the repeat then
+by itself — until the operator says `retrace control use smc` (on the laptop); the repeat then
 completes."""
 
 from __future__ import annotations
@@ -145,7 +145,7 @@ def test_split_repeat_cut_and_restore(tmp_path: Path) -> None:
             time.sleep(3.0)  # the link is back; the robot must stay put until told otherwise
             t_resume = time.time()
             def use_smc() -> bool:
-                use = subprocess.run([*hosts.prefix("robot"), sys.executable, "-m", "retrace", "control",
+                use = subprocess.run([*hosts.prefix("laptop"), sys.executable, "-m", "retrace", "control",
                                       "--robot", ROBOT, "use", "smc"], env=env, capture_output=True, text=True,
                                      timeout=60, cwd=ROOT)
                 answers.append(use.stdout + use.stderr)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import signal
+import socket
 import subprocess
 import sys
 import threading
@@ -13,6 +14,7 @@ import msgpack
 
 from retrace import messages
 from retrace.bus import keys
+from retrace.bus.config import BusConfig
 from retrace.bus.session import Bus
 from retrace.cli import status as status_cli
 from tests.conftest import ROOT, wait_for
@@ -147,3 +149,34 @@ def test_request_reply_with_selector_parameters(bus) -> None:
         assert [r.values for r in replies] == [{"name": "smc", "k1": "16.5"}]
     finally:
         other.close()
+
+
+def _port_free(endpoint: str) -> bool:
+    host, port = endpoint.removeprefix("tcp/").rsplit(":", 1)
+    with socket.socket() as probe:
+        try:
+            probe.bind((host, int(port)))
+        except OSError:
+            return False
+        return True
+
+
+def test_a_tool_joins_the_rendezvous_but_never_holds_it(bus_env) -> None:
+    """A tool that runs before a process (say `retrace status` while `retrace up` starts) must not
+    take the host's rendezvous: the process takes it when it comes, and the tool finds it there."""
+    rendezvous = bus_env["RETRACE_RENDEZVOUS"]
+    tool = Bus(bus_env["RETRACE_ROBOT"], BusConfig(hold_rendezvous=False))
+    process = None
+    try:
+        assert _port_free(rendezvous)
+        process = Bus(bus_env["RETRACE_ROBOT"], BusConfig())
+        assert not _port_free(rendezvous)
+        key = process.keys.singleton_service("control", "select")
+        process.serve(key, lambda params, payload: messages.ServiceReply(0, time.time_ns(), "", True, "here", {}))
+        # the tool reconnects in the background; asking until answered covers that and the routing
+        replies = tool.request(key, messages.ServiceReply, timeout_s=5.0, until_answered=True)
+        assert [r.message for r in replies] == ["here"]
+    finally:
+        tool.close()
+        if process is not None:
+            process.close()
