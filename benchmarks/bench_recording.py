@@ -161,10 +161,8 @@ def replay_into_planner(workdir: Path, seconds: float) -> dict[str, float] | Non
     span = summarize(out).duration_s
     line = next((x for x in check.stderr.splitlines() if "real time" in x), "")
     played = float(line.split(" in ")[1].split(" s")[0]) if " in " in line else total
-    timeouts = next((int(x.split()[1]) for x in check.stderr.splitlines() if "waited --check-timeout" in x), 0)
-    waited = timeouts * 2.0  # the replayer's default --check-timeout
-    return {"span_s": span, "played_s": played, "total_s": total, "speed_x": span / played,
-            "timeouts": timeouts, "speed_x_without_timeouts": span / max(played - waited, 1e-3),
+    timeouts = next((int(x.split()[1]) for x in check.stderr.splitlines() if "did not all come back" in x), 0)
+    return {"span_s": span, "played_s": played, "total_s": total, "speed_x": span / played, "timeouts": timeouts,
             "result": next((x for x in check.stderr.splitlines() if x.startswith("check: ")), "?"),
             "rc": check.returncode, "details": [x for x in check.stderr.splitlines() if x.startswith(("check", "  "))]}
 
@@ -201,8 +199,7 @@ def main() -> int:
                   f"{planner['speed_x']:.1f}x real time ({planner['total_s']:.1f} s with process start-up); "
                   f"{planner['result']} (exit {planner['rc']})")
             if planner["timeouts"]:
-                print(f"  {planner['timeouts']} lockstep waits timed out (outputs the live run had, lost or not "
-                      f"recomputed); without them: {planner['speed_x_without_timeouts']:.1f}x real time")
+                print(f"  {planner['timeouts']} frames' outputs did not all come back (dropped on the way)")
             if planner["rc"] != 0:
                 print("\n".join(planner["details"][:12]))
     return 0

@@ -156,11 +156,16 @@ class Bus:
         *,
         absolute: bool = False,
         with_key: bool = False,
+        in_arrival_order: bool = False,
     ) -> None:
         """Call ``callback(message)`` (or ``callback(message, key)``) for each valid sample.
 
         Runs on a Zenoh thread: keep the callback short. Invalid samples are counted as
         ``rejected`` and logged (rate-limited); exceptions in the callback are logged, never raised.
+        zenoh-python calls each subscription's callback from its own Python thread, so samples of
+        two subscriptions may be seen out of the order they arrived in; ``in_arrival_order`` runs
+        the callback on the receiving thread itself, in arrival order across every subscription
+        that asks for it (keep such a callback very short: it holds up the link).
         """
         key = stream if absolute else self.keys.data(stream)
 
@@ -179,10 +184,14 @@ class Bus:
                 self.counters.add("callback_errors")
                 log.exception("callback for %s failed", sample.key_expr)
 
-        self._keep.append(self.session.declare_subscriber(key, on_sample))
+        handler = zenoh.handlers.Callback(on_sample, indirect=False) if in_arrival_order else on_sample
+        self._keep.append(self.session.declare_subscriber(key, handler))
 
-    def subscribe_raw(self, key_expr: str, callback: Callable[[str, bytes, str], None]) -> None:
-        """Untyped subscription for tools (echo, recorder): ``callback(key, payload, encoding)``."""
+    def subscribe_raw(
+        self, key_expr: str, callback: Callable[[str, bytes, str], None], *, in_arrival_order: bool = False,
+    ) -> None:
+        """Untyped subscription for tools (echo, recorder): ``callback(key, payload, encoding)``;
+        ``in_arrival_order`` as for :meth:`subscribe`."""
 
         def on_sample(sample: zenoh.Sample) -> None:
             if sample.kind != zenoh.SampleKind.PUT:
@@ -194,7 +203,8 @@ class Bus:
                 self.counters.add("callback_errors")
                 log.exception("callback for %s failed", sample.key_expr)
 
-        self._keep.append(self.session.declare_subscriber(key_expr, on_sample))
+        handler = zenoh.handlers.Callback(on_sample, indirect=False) if in_arrival_order else on_sample
+        self._keep.append(self.session.declare_subscriber(key_expr, handler))
 
     def latest(self, stream: str, cls: type[M], *, absolute: bool = False) -> Latest[M]:
         """A latest-only subscription, for frames: read it with ``take()``."""

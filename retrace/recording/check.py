@@ -2,7 +2,10 @@
 
 Outputs are matched per key by their stamp (the planner stamps each output with the stamp of the
 input it answers) and the order among equal stamps; each pair is compared field by field,
-except ``seq`` (a restarted process numbers its messages afresh). Pure: payloads in, report out.
+except ``seq`` (a restarted process numbers its messages afresh). The recomputed outputs' ``seq``
+does tell transport loss from a different result: a gap in it is an output the planner published
+that never arrived (references go out with congestion control DROP), so that many "missing" are
+lost on the way, not missing from the planner. Pure: payloads in, report out.
 """
 
 from __future__ import annotations
@@ -37,10 +40,23 @@ class CheckReport:
 
     compared: dict[str, int]
     differences: tuple[Difference, ...]
+    lost: dict[str, int] = dataclasses.field(default_factory=dict)  # gaps in the recomputed seq
+
+    def _count(self, key: str, kind: str) -> int:
+        return sum(1 for d in self.differences if d.key == key and d.kind == kind)
 
     @property
     def ok(self) -> bool:
-        return not self.differences
+        """Nothing differs, nothing extra or undecodable, and every missing output was lost on
+        the way (no more missing than gaps in the recomputed outputs' sequence numbers)."""
+        if any(d.kind != "missing" for d in self.differences):
+            return False
+        return all(self._count(key, "missing") <= self.lost.get(key, 0) for key in {d.key for d in self.differences})
+
+    @property
+    def lost_total(self) -> int:
+        """Outputs the planner published that did not arrive (its sequence numbers skip them)."""
+        return sum(self.lost.values())
 
     def summary_lines(self, limit: int = 20) -> list[str]:
         """Human-readable lines: one per key, then the first ``limit`` differences."""
@@ -51,7 +67,8 @@ class CheckReport:
         for key in sorted(set(self.compared) | set(by_key)):
             counts = by_key.get(key, {})
             lines.append(f"check {key}: {self.compared.get(key, 0)} compared, {counts.get('differs', 0)} differ, "
-                         f"{counts.get('missing', 0)} missing, {counts.get('extra', 0)} extra, "
+                         f"{counts.get('missing', 0)} missing ({self.lost.get(key, 0)} lost on the way), "
+                         f"{counts.get('extra', 0)} extra, "
                          f"{counts.get('undecodable', 0)} undecodable")
         lines += [f"  {d}" for d in self.differences[:limit]]
         if len(self.differences) > limit:
@@ -92,9 +109,12 @@ def compare_outputs(
     """Compare recorded (``expected``) and recomputed (``actual``) payloads, per key."""
     diffs: list[Difference] = []
     compared: dict[str, int] = {}
+    lost: dict[str, int] = {}
     for key in sorted(set(expected) | set(actual)):
         want = _decoded(expected.get(key, []), key, diffs)
         got = _decoded(actual.get(key, []), key, diffs)
+        seqs = {m.seq for m in got}
+        lost[key] = max(seqs) - min(seqs) + 1 - len(seqs) if seqs else 0
         got_by_stamp: dict[int, list[messages.Message]] = defaultdict(list)
         for m in got:
             got_by_stamp[m.stamp_ns].append(m)
@@ -112,4 +132,4 @@ def compare_outputs(
         for stamp, rest in sorted(got_by_stamp.items()):
             diffs.extend(Difference(key, stamp, "extra") for _ in rest)
         compared[key] = n
-    return CheckReport(compared, tuple(diffs))
+    return CheckReport(compared, tuple(diffs), lost)

@@ -36,10 +36,10 @@ def teach_route(path, spacing_m=0.1, skip=0):
 
 def check_counts(log: str) -> dict[str, int]:
     """Totals of the ``check KEY: N compared, N differ, …`` lines of ``replay --check``."""
-    totals = dict.fromkeys(("compared", "differ", "missing", "extra", "undecodable"), 0)
+    totals = dict.fromkeys(("compared", "differ", "missing", "extra", "undecodable", "lost"), 0)
     for line in log.splitlines():
         if line.startswith("check planner/"):
-            for value, name in re.findall(r"(\d+) (compared|differ|missing|extra|undecodable)", line):
+            for value, name in re.findall(r"(\d+) (compared|differ|missing|extra|undecodable|lost)", line):
                 totals[name] += int(value)
     return totals
 
@@ -59,11 +59,10 @@ def live_anomalies(recorded) -> list[str]:
     return found
 
 
-# Known open issue: about one run in four on a loaded 2-core machine, the recomputed outputs
-# differ from the live ones by ~1e-6 m from one early correction on (an input the live planner
-# saw in another order, or one lost on its way to the recorder), without the anomaly check
-# below spotting it. Rerun once rather than hide it; the closing note of this stop tracks it.
-@pytest.mark.flaky(reruns=2)
+# Was flaky (about one run in four on a loaded 2-core machine, ~1e-6 m apart from one early
+# correction on): zenoh-python called the planner's odometry and frame callbacks from two
+# threads, so a frame could be handled after odometry sent behind it. The planner now takes
+# both on the receiving thread, in arrival order (Bus.subscribe(in_arrival_order=True)).
 def test_replay_into_planner_recomputes_the_recorded_outputs(processes, bus, bus_env, tmp_path):
     route = teach_route(tmp_path / "route")
     out = tmp_path / "repeat.mcap"
@@ -90,13 +89,13 @@ def test_replay_into_planner_recomputes_the_recorded_outputs(processes, bus, bus
         if anomalies:  # the replay is right to differ: the live planner broke its own contract
             pytest.xfail("live `retrace repeat` did not handle its inputs in stamp order: " + "; ".join(anomalies))
     # Every recomputed output equals the recorded one. The planner publishes references with
-    # congestion control DROP (a command stream), so on a loaded machine one may not arrive:
-    # "missing" is transport loss, not a different result; at most 2 of ~190 are tolerated.
+    # congestion control DROP (a command stream), so on a loaded machine one may not arrive: the
+    # check counts those by the gaps in their sequence numbers and does not fail on them.
     counts = check_counts(log)
     assert counts["differ"] == 0 and counts["extra"] == 0 and counts["undecodable"] == 0, log
-    assert counts["missing"] <= 2, log
-    assert counts["compared"] >= len(refs) + len(corrections) - 2, log
-    assert rc == 0 or counts["missing"] > 0, log
+    assert counts["missing"] <= counts["lost"] and counts["missing"] <= 10, log
+    assert counts["compared"] >= len(refs) + len(corrections) - counts["missing"], log
+    assert rc == 0, log
     fresh.send_signal(signal.SIGTERM)
     fresh.wait(20)
 

@@ -99,3 +99,14 @@ def test_check_reports_missing_extra_and_changed_fields():
     assert compare_outputs(recorded, {"planner/reference": [ref(1, 0.0), ref(2, 0.1000001), ref(3, 0.2)]},
                            tolerance=1e-3).ok
     assert "1 differ" in "\n".join(report.summary_lines())
+
+
+def test_check_tells_outputs_lost_on_the_way_from_missing_ones():
+    """A gap in the recomputed outputs' seq is an output published but not received (DROP):
+    that many missing outputs are transport loss; a missing one with no gap is a real difference."""
+    recorded = {"planner/reference": [ref(1, 0.0), ref(2, 0.1), ref(3, 0.2)]}
+    lost = compare_outputs(recorded, {"planner/reference": [ref(1, 0.0, seq=7), ref(3, 0.2, seq=9)]})
+    assert lost.ok and lost.lost_total == 1 and [d.kind for d in lost.differences] == ["missing"]
+    assert "1 missing (1 lost on the way)" in "\n".join(lost.summary_lines())
+    not_published = compare_outputs(recorded, {"planner/reference": [ref(1, 0.0, seq=7), ref(3, 0.2, seq=8)]})
+    assert not not_published.ok and not_published.lost_total == 0

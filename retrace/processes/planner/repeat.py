@@ -94,8 +94,10 @@ def main(argv: list[str] | None = None) -> int:
         frames.append(image)
         arrived.set()
 
-    runtime.bus.subscribe(keys.ODOM, messages.WheelOdometry, on_odometry)
-    runtime.bus.subscribe(keys.CAMERA_IMAGE, messages.Image, on_frame)
+    # In arrival order across the two: with the loop below, a frame sent before an odometry
+    # message is handled before it (a replay sends both in stamp order and need not wait).
+    runtime.bus.subscribe(keys.ODOM, messages.WheelOdometry, on_odometry, in_arrival_order=True)
+    runtime.bus.subscribe(keys.CAMERA_IMAGE, messages.Image, on_frame, in_arrival_order=True)
 
     def publish_changes() -> None:
         for change in localiser.pop_changes():
@@ -141,12 +143,14 @@ def main(argv: list[str] | None = None) -> int:
         while not runtime.stop_event.is_set():
             arrived.wait(0.05)
             arrived.clear()
-            while frames:
-                pending.append((frames.popleft(), time.monotonic()))
-            pending.sort(key=lambda item: item[0].stamp_ns)
+            # Odometry first, then frames: both arrive in send order, so a frame sent before the
+            # last odometry taken here is already queued, and goes in ahead of it by stamp.
             batch = []
             while odoms:
                 batch.append(odoms.popleft())
+            while frames:
+                pending.append((frames.popleft(), time.monotonic()))
+            pending.sort(key=lambda item: item[0].stamp_ns)
             for odom in batch:
                 while pending and pending[0][0].stamp_ns < odom.stamp_ns:
                     handle_image(pending.pop(0)[0])

@@ -8,16 +8,18 @@ through the ``@srv/replay/control`` service. ``--rate 0`` plays as fast as the s
 up: publishers use congestion control BLOCK, so a slow link pushes back instead of dropping.
 
 ``--check`` is the planner's regression tool: inputs are replayed as fast as the planner takes
-them, in stamp order, in lockstep on frames (before and after each frame, wait until the outputs
-the live run produced for everything sent so far are back, so the planner handles each frame
-after the odometry stamped before it and its latest-only frame input never loses one); the
-recorded planner outputs are not replayed but compared with the ones the running planner
-recomputes (``planner/reference``, ``planner/correction``); differences are reported, exit 1.
+them, in stamp order; the planner handles them in the order they arrive, which is that order
+(so it computes exactly what it would have live, had nothing arrived late). Lockstep on frames
+is flow control only: before a frame, wait until the outputs of all but the last few frames are
+back. The recorded planner outputs are not replayed but compared with the ones the running
+planner recomputes (``planner/reference``, ``planner/correction``); differences are reported,
+exit 1.
 """
 
 from __future__ import annotations
 
 import argparse
+import collections
 import sys
 import threading
 import time
@@ -43,6 +45,11 @@ from retrace.recording.replay import (
 from retrace.runtime.process import ProcessRuntime, add_process_arguments
 
 DEFAULT_OUTPUTS = (keymod.PLANNER_REFERENCE, keymod.PLANNER_CORRECTION)
+#: --check: frames whose outputs may still be outstanding when the next frame goes out (the
+#: planner queues 16 frames; a few in flight keep it busy without waiting on each round trip).
+LOCKSTEP_WINDOW = 4
+#: --check: a frame's outputs are given up on (reported missing) once none came for this long.
+LOCKSTEP_QUIET_S = 0.25
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -79,9 +86,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--outputs", action="append", default=[], metavar="KEY",
                         help="output keys for --check (default planner/reference, planner/correction)")
     parser.add_argument("--lockstep", action="append", default=[], metavar="KEY",
-                        help="before and after each message on KEY wait until every output recorded "
-                             "for the inputs sent so far is back (default with --check: camera/image, "
-                             "the planner's latest-only input)")
+                        help="before each message on KEY wait until the outputs recorded for all "
+                             f"but the last {LOCKSTEP_WINDOW} such messages are back (default with "
+                             "--check: camera/image, the planner's queued input)")
     parser.add_argument("--order", choices=["log", "stamp"], default=None,
                         help="send in receive (log) order or stamp order (default: log; stamp with --check)")
     parser.add_argument("--check-timeout", type=float, default=2.0, metavar="SECONDS",
@@ -134,10 +141,12 @@ class Replayer:
         self.received: dict[str, list[bytes]] = defaultdict(list)
         self.expected: dict[str, list[bytes]] = defaultdict(list)
         self.lockstep_timeouts = 0
-        self.pending: list[tuple[str, int]] = []
+        self.pending: list[tuple[str, int]] = []  # outputs expected for inputs since the last frame
+        self.in_flight: collections.deque[list[tuple[str, int]]] = collections.deque()  # per frame
         self.lockstep_keys = tuple(args.lockstep) or ((keymod.CAMERA_IMAGE,) if args.check else ())
         self.order = args.order or ("stamp" if args.check else "log")
         self.last_output_s = 0.0
+        self.last_sent_s = 0.0  # when the last input went out (monotonic)
 
     # ------------------------------------------------------------------ control service
     def on_control(self, params: dict[str, str], payload: bytes | None) -> messages.ServiceReply:
@@ -273,7 +282,7 @@ class Replayer:
                 self.cond.notify_all()
 
         for out in self.outputs:
-            self.bus.subscribe_raw(self.runtime.keys.data(out), on_output)
+            self.bus.subscribe_raw(self.runtime.keys.data(out), on_output, in_arrival_order=True)
 
     def expect(self, stamp_ns: int) -> None:
         """Note the outputs the live run produced for an input just published."""
@@ -281,18 +290,28 @@ class Replayer:
             if (key, stamp_ns) in self.expected_by_stamp:
                 self.pending.append((key, stamp_ns))
 
-    def barrier(self) -> None:
-        """Wait until every output expected so far is back (or --check-timeout), so that the
-        planner has handled every earlier input before the next latest-only one is sent."""
-        if not self.pending:
-            return
-        with self.cond:
-            done = self.cond.wait_for(
-                lambda: all(self.received_by_stamp[w] >= self.expected_by_stamp[w] for w in self.pending)
-                or self.runtime.stop_event.is_set(), self.args.check_timeout)
-        if not done:
-            self.lockstep_timeouts += 1
-        self.pending.clear()
+    def barrier(self, window: int) -> None:
+        """Close the group of outputs expected since the last frame; then wait (at most
+        --check-timeout per group) until no more than ``window`` groups are still to come back.
+
+        The planner handles its inputs in arrival order, which is the order they are sent in, so
+        this is flow control only: its frame queue never overflows and drops a frame.
+        """
+        if self.pending:
+            self.in_flight.append(self.pending)
+            self.pending = []
+        while len(self.in_flight) > window:
+            group = self.in_flight.popleft()
+            end = time.monotonic() + self.args.check_timeout
+            with self.cond:
+                while not all(self.received_by_stamp[w] >= self.expected_by_stamp[w] for w in group):
+                    now = time.monotonic()
+                    # an output dropped on the way never comes: stop waiting once the planner is quiet
+                    quiet_s = now - max(self.last_output_s, self.last_sent_s)
+                    if now >= end or quiet_s > LOCKSTEP_QUIET_S or self.runtime.stop_event.is_set():
+                        self.lockstep_timeouts += 1
+                        break
+                    self.cond.wait(0.02)
 
     def settle(self) -> None:
         """Wait for the last outputs: until none came for 0.5 s (at most --check-timeout)."""
@@ -332,7 +351,7 @@ class Replayer:
                     self.show_progress()
             lockstep = bool(self.lockstep_keys) and relative_key(m.topic) in self.lockstep_keys
             if lockstep:
-                self.barrier()  # everything before this frame has been handled
+                self.barrier(LOCKSTEP_WINDOW)  # at most LOCKSTEP_WINDOW frames' outputs outstanding
             if relative_key(m.topic) == keymod.SIM_CLOCK:
                 self.recorded_clock = True
             self.maybe_clock(m.log_time_ns)
@@ -340,11 +359,10 @@ class Replayer:
             self.sent += 1
             self.runtime.counters.add("replayed")
             with self.cond:
-                self.clock.sent(m.log_time_ns, time.monotonic())
+                self.last_sent_s = time.monotonic()
+                self.clock.sent(m.log_time_ns, self.last_sent_s)
             if self.lockstep_keys:
                 self.expect(m.publish_time_ns)
-                if lockstep:
-                    self.barrier()  # ... and this frame too, before anything later goes out
             self.show_progress()
         return True
 
@@ -384,6 +402,7 @@ def main(argv: list[str] | None = None) -> int:
             if not replayer.play_once(reader, start_ns, end_ns) or not args.loop:
                 break
         if args.check:
+            replayer.barrier(0)
             replayer.settle()
     finally:
         elapsed = time.monotonic() - started
@@ -403,9 +422,15 @@ def main(argv: list[str] | None = None) -> int:
         for line in report.summary_lines():
             print(line, file=sys.stderr)
         if replayer.lockstep_timeouts:
-            print(f"check: {replayer.lockstep_timeouts} inputs waited --check-timeout for their outputs",
+            print(f"check: {replayer.lockstep_timeouts} frames' outputs did not all come back "
+                  f"(dropped on the way, or later than --check-timeout)",
                   file=sys.stderr)
-        print("check: identical" if report.ok else f"check: {len(report.differences)} differences",
-              file=sys.stderr)
+        if not report.ok:
+            print(f"check: {len(report.differences)} differences", file=sys.stderr)
+        elif report.differences:
+            print(f"check: identical where received; {len(report.differences)} outputs were lost on the way "
+                  "(gaps in their sequence numbers), rerun to compare those", file=sys.stderr)
+        else:
+            print("check: identical", file=sys.stderr)
         return 0 if report.ok else 1
     return 0
