@@ -157,3 +157,41 @@ def test_a_turn_on_the_spot_that_turns_back_is_flagged() -> None:
     path = taught_path(Trajectory(np.arange(x.size) * 0.05, x, y, yaw))
     flagged = np.flatnonzero(path.turn_on_spot)
     assert flagged.size > 0 and np.all(np.abs(path.s_m[flagged] - 1.0) <= 0.06 + 0.02 + 1e-9)
+
+
+def jittery_turn_teach(seed: int = 4) -> Trajectory:
+    """Wet-grass-like teach: 1 m along x, 90° on the spot while the centre jitters by ±5 mm
+    (piling up ~0.4 m of arc length where the robot stands), 1 m along y; millimetre lateral
+    jitter on the straight parts, the robot's own heading smooth."""
+    rng = np.random.default_rng(seed)
+    n_drive, n_turn = 200, 120
+    x = np.concatenate((np.linspace(0, 1, n_drive), 1.0 + rng.uniform(-0.005, 0.005, n_turn),
+                        1.0 + rng.uniform(-0.003, 0.003, n_drive)))
+    y = np.concatenate((rng.uniform(-0.003, 0.003, n_drive), rng.uniform(-0.005, 0.005, n_turn),
+                        np.linspace(0.03, 1.0, n_drive)))
+    yaw = np.concatenate((np.zeros(n_drive), np.linspace(0, math.pi / 2, n_turn), np.full(n_drive, math.pi / 2)))
+    return Trajectory(np.arange(x.size) * 0.05, x, y, yaw)
+
+
+def test_a_turn_on_the_spot_with_jitter_is_flagged_and_headings_come_from_the_robot() -> None:
+    path = taught_path(jittery_turn_teach())
+    flagged = np.flatnonzero(path.turn_on_spot)
+    corner = path.vertices_m[flagged]
+    assert flagged.size > 0 and np.all(np.hypot(corner[:, 0] - 1.0, corner[:, 1]) < 0.1)  # at the corner only
+    # 5 mm segments point anywhere; the taught heading there is the robot's, 0 then 90°
+    for xy, yaw in (((0.5, 0.0), 0.0), ((1.0, 0.6), math.pi / 2)):
+        proj = project(path, np.array([xy]), initial_s_m=None)
+        _, e_psi, _ = path_heading_stats(path, proj, np.array([yaw]))
+        assert abs(math.degrees(e_psi[0])) < 1.0
+
+
+def test_a_robot_turning_in_place_near_a_taught_turn_is_on_it() -> None:
+    """Slip makes the repeat turn 0.3 m before where the teach did: turning in place there, its
+    e_ψ goes with the turn's; swinging its heading while driving there, it is counted."""
+    path = taught_path(jittery_turn_teach())
+    proj = project(path, np.array([[0.7, 0.0], [0.7, 0.0]]))
+    assert not on_turn_on_spot(path, proj).any()  # outside the 0.15 m margin
+    turning = on_turn_on_spot(path, proj, speed_mps=np.array([0.02, 0.3]))
+    assert list(turning) == [True, False]
+    far = project(path, np.array([[0.2, 0.0]]))  # 0.8 m before it: no turn within reach
+    assert not on_turn_on_spot(path, far, speed_mps=np.array([0.0])).any()

@@ -8,6 +8,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
+from retrace.core.metrics.config import MetricsConfig
 from retrace.core.metrics.path import PathProjection, TaughtPath, on_turn_on_spot, path_heading_errors
 from retrace.core.metrics.statistics import ErrorStats, arc_length_weights, error_stats, weighted_error_stats
 from retrace.core.metrics.trajectory import FloatArray
@@ -49,11 +50,13 @@ class PathHeadingStats:
 
 
 def path_heading_stats(
-    path: TaughtPath, projection: PathProjection, yaw_rad: FloatArray
+    path: TaughtPath, projection: PathProjection, yaw_rad: FloatArray, speed_mps: FloatArray | None = None,
+    config: MetricsConfig | None = None,
 ) -> tuple[PathHeadingStats, FloatArray, NDArray[np.bool_]]:
-    """The statistics, the per-sample e_ψ and the per-sample turn-on-spot mask."""
+    """The statistics, the per-sample e_ψ and the per-sample turn-on-spot mask (with the speeds,
+    a robot turning in place near a taught turn on the spot counts as on it)."""
     e_psi = path_heading_errors(path, projection, yaw_rad)
-    turn = on_turn_on_spot(path, projection)
+    turn = on_turn_on_spot(path, projection, speed_mps, config)
     straight, turning = error_stats(e_psi[~turn]), error_stats(e_psi[turn])
     stats = PathHeadingStats(
         mean_abs_deg=math.degrees(straight.mean_abs),

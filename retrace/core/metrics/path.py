@@ -40,6 +40,8 @@ class TaughtPath:
     segment_length_m: FloatArray
     #: (M,) segments within ``turn_on_spot_margin_m`` of a turn-on-spot one (None: the turns only).
     turn_on_spot_zone: NDArray[np.bool_] | None = None
+    #: (M,) segments within ``turn_in_place_reach_m`` of one (None: no such allowance).
+    turn_on_spot_reach: NDArray[np.bool_] | None = None
 
     @property
     def length_m(self) -> float:
@@ -93,9 +95,9 @@ def taught_path(
         group = np.cumsum(keep) - 1
         same = group[1:] == group[:-1]
         np.add.at(turned_in_place, group[1:][same], np.abs(np.diff(np.unwrap(yaw)))[same])
-    turn = _turn_on_spot_segments(s, vertex_yaw, config, turned_in_place)
+    turn = _turn_on_spot_segments(s, vertex_yaw, config, turned_in_place, vertices)
     return TaughtPath(vertices, s, vertex_yaw, heading, turn, seg, seg_len,
-                      _near(s, turn, config.turn_on_spot_margin_m))
+                      _near(s, turn, config.turn_on_spot_margin_m), _near(s, turn, config.turn_in_place_reach_m))
 
 
 def _near(s_m: FloatArray, flagged: NDArray[np.bool_], margin_m: float) -> NDArray[np.bool_]:
@@ -106,16 +108,44 @@ def _near(s_m: FloatArray, flagged: NDArray[np.bool_], margin_m: float) -> NDArr
     return zone
 
 
+def _within_radius(
+    vertices_m: FloatArray, s_m: FloatArray, radius_m: float,
+) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+    """For each vertex j, the contiguous run lo..hi of vertices around it closer than ``radius_m``
+    to it (Euclidean: a robot turning in place on wet grass jitters, piling up arc length while
+    it stays where it is)."""
+    n = len(s_m)
+    lo, hi = np.arange(n), np.arange(n)
+    # Euclidean ≤ arc length, so the run lies within ±SEARCH of arc length; a run longer than
+    # that (a robot circling in place for metres) is cut there, which still flags it a turn.
+    search = max(1.0, 10 * radius_m)
+    start = np.searchsorted(s_m, s_m - search, side="left")
+    stop = np.searchsorted(s_m, s_m + search, side="right")
+    for j in range(n):
+        near = np.hypot(*(vertices_m[start[j]:stop[j]] - vertices_m[j]).T) < radius_m
+        k = j - start[j]
+        far_before = np.flatnonzero(~near[:k])
+        far_after = np.flatnonzero(~near[k:])
+        lo[j] = start[j] + (far_before[-1] + 1 if far_before.size else 0)
+        hi[j] = start[j] + k + (far_after[0] - 1 if far_after.size else len(near) - 1 - k)
+    return lo, hi
+
+
 def _turn_on_spot_segments(s_m: FloatArray, vertex_yaw_rad: FloatArray, config: MetricsConfig,
-                           turned_in_place_rad: FloatArray | None = None) -> NDArray[np.bool_]:
-    """Segments whose ends see a heading change > threshold within ±r_turn of arc length (§3.3).
+                           turned_in_place_rad: FloatArray | None = None,
+                           vertices_m: FloatArray | None = None) -> NDArray[np.bool_]:
+    """Segments whose ends see a heading change > threshold among the path vertices closer than
+    r_turn to them (§3.3; without ``vertices_m``: within ±r_turn of arc length).
 
     The change is the total one (Σ|Δψ|), not the net one: a −45° turn followed on the spot by a
     +45° turn changes the heading by 90° where it stands, though it ends where it began."""
     yaw = np.unwrap(vertex_yaw_rad)
     radius = config.turn_on_spot_radius_m
-    lo = np.searchsorted(s_m, s_m - radius, side="left")
-    hi = np.searchsorted(s_m, s_m + radius, side="right") - 1
+    if vertices_m is not None:
+        lo, hi = _within_radius(vertices_m, s_m, radius)
+    else:
+        lo = np.searchsorted(s_m, s_m - radius, side="left")
+        hi = np.searchsorted(s_m, s_m + radius, side="right") - 1
     total = np.concatenate([[0.0], np.cumsum(np.abs(np.diff(yaw)))])
     change = total[hi] - total[lo]
     if turned_in_place_rad is not None:
@@ -217,12 +247,24 @@ def project(
 
 
 def path_heading_errors(path: TaughtPath, projection: PathProjection, yaw_rad: FloatArray) -> FloatArray:
-    """e_ψ,k = wrap(θ_k − ψ(j*)) against the matched segment's heading (metrics.md §3.3)."""
-    return wrap_rad(np.asarray(yaw_rad, dtype=float) - path.segment_heading_rad[projection.segment_index])
+    """e_ψ,k = wrap(θ_k − ψ(s_k)), ψ the teach GT heading interpolated at the sample's arc length
+    (metrics.md §3.3's alternative to the matched segment's heading). A segment's direction is
+    noise where the taught positions jitter by millimetres (lateral skid on wet grass swings a
+    5 mm segment by tens of degrees); the robot's own heading does not. A path given as points
+    only has its segment headings as vertex headings, so the two coincide there."""
+    path_yaw = np.interp(projection.s_m, path.s_m, np.unwrap(path.vertex_yaw_rad))
+    return wrap_rad(np.asarray(yaw_rad, dtype=float) - path_yaw)
 
 
-def on_turn_on_spot(path: TaughtPath, projection: PathProjection) -> NDArray[np.bool_]:
+def on_turn_on_spot(path: TaughtPath, projection: PathProjection, speed_mps: FloatArray | None = None,
+                    config: MetricsConfig | None = None) -> NDArray[np.bool_]:
     """True for samples matched to (or within the margin of) a turn-on-spot segment: their e_ψ
-    is reported apart, the path heading being undefined where the robot turns in place."""
+    is reported apart, the path heading being undefined where the robot turns in place. With
+    the samples' speeds, also those of a robot turning in place within reach of such a turn."""
     zone = path.turn_on_spot if path.turn_on_spot_zone is None else path.turn_on_spot_zone
-    return zone[projection.segment_index]
+    turn = zone[projection.segment_index]
+    if speed_mps is not None and path.turn_on_spot_reach is not None:
+        config = config or MetricsConfig()
+        in_place = np.abs(np.asarray(speed_mps, dtype=float)) < config.turn_in_place_speed_mps
+        turn = turn | (in_place & path.turn_on_spot_reach[projection.segment_index])
+    return turn

@@ -33,7 +33,15 @@ from retrace.core.metrics.planner_quality import PlannerFrames, PlannerQuality, 
 from retrace.core.metrics.stability import StabilityReport, stability
 from retrace.core.metrics.success import SuccessVerdict, judge_success, wilson_interval
 from retrace.core.metrics.tracking import TrackingStats, tracking_errors, tracking_stats
-from retrace.core.metrics.trajectory import Commands, FloatArray, Trajectory, interpolate_poses, resample, travelled_m
+from retrace.core.metrics.trajectory import (
+    Commands,
+    FloatArray,
+    Trajectory,
+    interpolate_poses,
+    resample,
+    speed_mps,
+    travelled_m,
+)
 from retrace.core.metrics.window import END_TIMEOUT, EvaluationWindow, after_first_metres, window_end, window_start
 
 NAN = float("nan")
@@ -229,7 +237,7 @@ def evaluate_run(
     started_off_path = bool(projection.distance_m[0] > config.settling_tolerance_m)
     cross_all = cross_track_stats(projection, run.xy_m)
     cross_l0 = cross_track_stats(projection, run.xy_m, include=after_l0)
-    heading, e_psi, turn = path_heading_stats(path, projection, run.yaw_rad)
+    heading, e_psi, turn = path_heading_stats(path, projection, run.yaw_rad, speed_mps(run), config)
 
     tracking = along = None
     ref_distance = None

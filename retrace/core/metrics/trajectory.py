@@ -139,3 +139,17 @@ def step_lengths_m(xy_m: FloatArray) -> FloatArray:
 def travelled_m(xy_m: FloatArray) -> FloatArray:
     """Cumulative distance travelled at each sample, starting at 0."""
     return np.concatenate(([0.0], np.cumsum(step_lengths_m(xy_m))))
+
+
+def speed_mps(trajectory: Trajectory, window_s: float = 0.5) -> FloatArray:
+    """Speed at each sample: displacement over ``window_s`` centred on it (shorter at the ends),
+    so that millimetre jitter (lateral skid) does not read as motion."""
+    t = trajectory.t_s
+    if t.size < 2:
+        return np.zeros(t.size)
+    lo = np.clip(t - window_s / 2, t[0], t[-1])
+    hi = np.clip(t + window_s / 2, t[0], t[-1])
+    x0, y0, _ = interpolate_poses(trajectory, lo)
+    x1, y1, _ = interpolate_poses(trajectory, hi)
+    span = np.maximum(hi - lo, 1e-9)
+    return np.hypot(x1 - x0, y1 - y0) / span
