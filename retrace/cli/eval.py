@@ -11,7 +11,7 @@ import sys
 import time
 from pathlib import Path
 
-from retrace.demo.sweep import paper_cases, run_sweep, write_results
+from retrace.demo.sweep import cases_of, paper_cases, run_sweep, write_results
 from retrace.runtime.process import exit_on_sigterm
 
 
@@ -24,6 +24,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--no-sensitivity", action="store_true", help="skip the sensitivity analysis")
     parser.add_argument("--out", default=None, help="output folder (default runs/eval-<time>)")
     parser.add_argument("--json", default=None, metavar="PATH", help="JSON path (default OUT/eval.json)")
+    parser.add_argument("--reevaluate", default=None, metavar="OUT",
+                        help="run nothing: evaluate the recordings of the sweep in OUT again (after a "
+                             "metrics change); rewrites OUT/eval.json and OUT/eval.png")
     return parser
 
 
@@ -31,15 +34,23 @@ def main(argv: list[str] | None = None) -> int:
     """Run the sweep and print its table."""
     args = build_parser().parse_args(argv)
     exit_on_sigterm()
-    out = Path(args.out or f"runs/eval-{time.strftime('%Y%m%d-%H%M%S')}")
+    out = Path(args.reevaluate or args.out or f"runs/eval-{time.strftime('%Y%m%d-%H%M%S')}")
     t0 = time.monotonic()
 
     def progress(line: str) -> None:
         print(f"[{time.monotonic() - t0:7.1f} s] {line}", file=sys.stderr, flush=True)
 
-    cases = paper_cases(args.seeds, sensitivity=not args.no_sensitivity)
-    progress(f"{len(cases)} runs into {out}")
-    results = run_sweep(cases, out, args.rate, args.route, progress)
+    if args.reevaluate:
+        try:
+            cases = cases_of(out / "eval.json")
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            print(f"retrace eval: {out / 'eval.json'} is not a sweep's results: {exc}", file=sys.stderr)
+            return 1
+        progress(f"{len(cases)} runs of {out}, evaluated again")
+    else:
+        cases = paper_cases(args.seeds, sensitivity=not args.no_sensitivity)
+        progress(f"{len(cases)} runs into {out}")
+    results = run_sweep(cases, out, args.rate, args.route, progress, reevaluate=bool(args.reevaluate))
     print(results["table"])
     json_path = Path(args.json) if args.json else out / "eval.json"
     write_results(json_path, results)

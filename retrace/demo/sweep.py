@@ -63,9 +63,19 @@ def paper_cases(seeds: list[int], sensitivity: bool = True) -> list[EvalCase]:
     return cases
 
 
+def cases_of(results_json: Path) -> list[EvalCase]:
+    """The cases of a finished sweep, in its order, from its ``eval.json``."""
+    runs = json.loads(results_json.read_text())["runs"]
+    return [EvalCase(**{k: tuple(v) if isinstance(v, list) else v for k, v in run["case"].items()}) for run in runs]
+
+
 def run_sweep(cases: list[EvalCase], out_dir: Path, rate: float, route: str,
-              progress: Callable[[str], None]) -> dict[str, Any]:
-    """Run every case; return the JSON-able results with one aggregate per table row."""
+              progress: Callable[[str], None], reevaluate: bool = False) -> dict[str, Any]:
+    """Run every case; return the JSON-able results with one aggregate per table row.
+
+    ``reevaluate``: run nothing; evaluate the teach and repeat recordings a sweep of these
+    cases left in ``out_dir`` again, with the metrics code of today.
+    """
     out_dir.mkdir(parents=True, exist_ok=True)
     taught: dict[tuple[str, int, tuple[str, ...]], tuple[Path, list[int]]] = {}
     reports: dict[str, list[RunReport]] = {}
@@ -79,18 +89,24 @@ def run_sweep(cases: list[EvalCase], out_dir: Path, rate: float, route: str,
                            seed=case.seed, route=route, run_dir=teach_dir, planner_args=case.planner_args,
                            teach_args=case.teach_args)
         if key not in taught:
-            progress(f"[{i + 1}/{len(cases)}] teaching {case.terrain} seed {case.seed} {' '.join(case.teach_args)}")
-            teach_dir.mkdir(parents=True, exist_ok=True)
-            teach(opts, teach_dir / "route", progress)
+            if not reevaluate:
+                progress(f"[{i + 1}/{len(cases)}] teaching {case.terrain} seed {case.seed} {' '.join(case.teach_args)}")
+                teach_dir.mkdir(parents=True, exist_ok=True)
+                teach(opts, teach_dir / "route", progress)
             taught[key] = (teach_dir, [k.stamp_ns for k in load_route(teach_dir / "route").keyframes])
         teach_dir, stamps = taught[key]
         case_dir = out_dir / case.slug
         case_dir.mkdir(parents=True, exist_ok=True)
         opts = dataclasses.replace(opts, run_dir=case_dir)
-        progress(f"[{i + 1}/{len(cases)}] repeating {case.label} seed {case.seed}")
+        progress(f"[{i + 1}/{len(cases)}] {'evaluating' if reevaluate else 'repeating'} {case.label} seed {case.seed}")
         entry: dict[str, Any] = {"case": dataclasses.asdict(case), "label": case.label}
         try:
-            recording, finished = repeat(opts, teach_dir / "route", progress)
+            if reevaluate:
+                recording, finished = case_dir / "repeat.mcap", None
+                if not recording.is_file():
+                    raise FileNotFoundError(f"{recording} is not there (the run failed)")
+            else:
+                recording, finished = repeat(opts, teach_dir / "route", progress)
             result = evaluate_demo(teach_dir / "teach.mcap", recording, case_dir / "figure4.png",
                                    case.label, case.seed, stamps)
             reports.setdefault(case.label, []).append(result.report)

@@ -3,14 +3,17 @@ clock — succeeds within bounds, writes its outputs, and leaves no process behi
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 
+from retrace.demo.sweep import EvalCase, write_results
 from tests.conftest import ROOT
 
 pytestmark = pytest.mark.slow
@@ -52,3 +55,19 @@ def test_demo_short_route(tmp_path: Path) -> None:
     for name in ("teach.mcap", "repeat.mcap", "figure4.png", "route/manifest.json"):
         assert (run_dir / name).is_file(), name
     assert _processes_mentioning(str(run_dir)) == []
+
+    # `retrace eval --reevaluate` evaluates a sweep's recordings again: laid out as a one-case
+    # sweep, the demo's recordings give the demo's figures back (same metrics code).
+    sweep = tmp_path / "sweep"
+    case = EvalCase("main", "smc", 0.35, "indoor", 1)
+    (sweep / "teach" / "indoor-s1-0").mkdir(parents=True)
+    (sweep / case.slug).mkdir()
+    shutil.copy(run_dir / "teach.mcap", sweep / "teach" / "indoor-s1-0" / "teach.mcap")
+    shutil.copytree(run_dir / "route", sweep / "teach" / "indoor-s1-0" / "route")
+    shutil.copy(run_dir / "repeat.mcap", sweep / case.slug / "repeat.mcap")
+    write_results(sweep / "eval.json", {"runs": [{"case": dataclasses.asdict(case)}]})
+    again = subprocess.run([sys.executable, "-m", "retrace", "eval", "--reevaluate", str(sweep)],
+                           capture_output=True, text=True, timeout=300, cwd=ROOT)
+    assert again.returncode == 0, again.stderr[-3000:]
+    rerun = json.loads((sweep / "eval.json").read_text())["runs"][0]
+    assert rerun["succeeded"] and rerun["scalars"]["cross_track_mean_m"] == pytest.approx(run["cross_track_mean_m"])
