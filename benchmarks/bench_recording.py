@@ -190,7 +190,7 @@ def main() -> int:
               f"decoding subscriber: {rep['wall_s']:.2f} s wall, {rep['received']} received, "
               f"{rep['speed_x']:.1f}x real time")
         print(f"  replayer: {rep['replayer']}")
-        planner = replay_into_planner(workdir, min(args.seconds, 5.0))
+        planner = replay_into_planner(workdir, max(args.seconds, 20.0))  # long enough to outweigh start-up
         if planner is None:
             print("replay into the planner: retrace repeat is not available")
         else:

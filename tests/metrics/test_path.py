@@ -9,7 +9,7 @@ import pytest
 
 from retrace.core.metrics import MetricsConfig, Trajectory
 from retrace.core.metrics.cross_track import cross_track_stats, path_heading_stats
-from retrace.core.metrics.path import on_turn_on_spot, project, taught_path
+from retrace.core.metrics.path import on_turn_on_spot, project, taught_path, turn_sweep_excess
 from tests.metrics.routes import arc_points, polyline_trajectory, straight_points, u_turn_points
 
 
@@ -191,7 +191,19 @@ def test_a_robot_turning_in_place_near_a_taught_turn_is_on_it() -> None:
     path = taught_path(jittery_turn_teach())
     proj = project(path, np.array([[0.7, 0.0], [0.7, 0.0]]))
     assert not on_turn_on_spot(path, proj).any()  # outside the 0.15 m margin
-    turning = on_turn_on_spot(path, proj, speed_mps=np.array([0.02, 0.3]))
+    turning = on_turn_on_spot(path, proj, speed_mps=np.array([0.02, 0.3]), yaw_rate_radps=np.array([0.5, 0.5]))
     assert list(turning) == [True, False]
+    # a skid-steer's centre circles its ICR while it turns in place: 0.12 m/s at 1 rad/s is a turn
+    circling = on_turn_on_spot(path, proj, speed_mps=np.array([0.12, 0.12]), yaw_rate_radps=np.array([1.0, 0.2]))
+    assert list(circling) == [True, False]
     far = project(path, np.array([[0.2, 0.0]]))  # 0.8 m before it: no turn within reach
     assert not on_turn_on_spot(path, far, speed_mps=np.array([0.0])).any()
+
+
+def test_on_a_turn_the_heading_is_bounded_by_the_turns_sweep() -> None:
+    """Turning 0° → 90° in place, any heading in between is fine; 150° is 60° of overshoot."""
+    path = taught_path(jittery_turn_teach())
+    proj = project(path, np.array([[1.0, 0.0]] * 4), initial_s_m=None)
+    excess = turn_sweep_excess(path, proj, np.radians([45.0, 90.0, 150.0, -30.0]))
+    assert np.degrees(excess) == pytest.approx([0.0, 0.0, 60.0, 30.0], abs=1.0)
+    assert turn_sweep_excess(path, project(path, np.array([[0.3, 0.0]])), np.array([math.pi]))[0] == 0.0  # off turns

@@ -82,3 +82,16 @@ def test_a_step_back_on_a_turn_on_the_spot_is_not_backtracking() -> None:
     unflagged = stability(travelled, d, s, np.zeros(s.size), np.zeros(s.size, dtype=bool), 10.0)
     assert flagged.max_backtrack_m < 0.01 and flagged.s3_progress
     assert unflagged.max_backtrack_m == pytest.approx(0.25) and not unflagged.s3_progress
+
+
+def test_on_turns_s1_bounds_the_overshoot_not_e_psi() -> None:
+    s = np.linspace(0.0, 10.0, 201)
+    d = np.full(201, 0.05)
+    turning = np.zeros(201, dtype=bool)
+    turning[90:110] = True
+    e_psi = np.where(turning, math.radians(90.0), 0.0)  # mid-turn: the path heading means nothing
+    within = stability(np.linspace(0, 10, 201), d, s, e_psi, turning, 10.0, turn_sweep_excess_rad=np.zeros(201))
+    assert within.s1_bounded
+    overshoot = np.where(turning, math.radians(50.0), 0.0)
+    past = stability(np.linspace(0, 10, 201), d, s, e_psi, turning, 10.0, turn_sweep_excess_rad=overshoot)
+    assert not past.s1_bounded and math.degrees(past.max_path_heading_error_rad) == pytest.approx(50.0)

@@ -52,10 +52,12 @@ class MetricsConfig:
     #: A repeat turns on the spot a few cm from where the teach did, so samples matched within
     #: this arc length of a turn-on-spot segment have their e_ψ reported with the turn's.
     turn_on_spot_margin_m: float = 0.15
-    #: A robot turning in place (slower than this) within ``turn_in_place_reach_m`` of a taught
-    #: turn on the spot is making that turn, a little early or late (slip): its e_ψ goes with the
-    #: turn's too. A robot swinging its heading while it drives is still counted.
+    #: A robot turning in place (slower than this, or about a point nearer than the radius)
+    #: within ``turn_in_place_reach_m`` of a taught turn on the spot is making that turn, a
+    #: little early or late (slip): its e_ψ goes with the turn's too. A robot swinging its
+    #: heading while it drives is still counted.
     turn_in_place_speed_mps: float = 0.1
+    turn_in_place_radius_m: float = 0.15  # or turning about a point this near
     turn_in_place_reach_m: float = 0.5
     # §4 keyframe assignment (QVPR/teach-repeat ground_truth_post_processing.py).
     keyframe_window_fraction: float = 0.2

@@ -51,12 +51,12 @@ class PathHeadingStats:
 
 def path_heading_stats(
     path: TaughtPath, projection: PathProjection, yaw_rad: FloatArray, speed_mps: FloatArray | None = None,
-    config: MetricsConfig | None = None,
+    yaw_rate_radps: FloatArray | None = None, config: MetricsConfig | None = None,
 ) -> tuple[PathHeadingStats, FloatArray, NDArray[np.bool_]]:
     """The statistics, the per-sample e_ψ and the per-sample turn-on-spot mask (with the speeds,
     a robot turning in place near a taught turn on the spot counts as on it)."""
     e_psi = path_heading_errors(path, projection, yaw_rad)
-    turn = on_turn_on_spot(path, projection, speed_mps, config)
+    turn = on_turn_on_spot(path, projection, speed_mps, yaw_rate_radps, config)
     straight, turning = error_stats(e_psi[~turn]), error_stats(e_psi[turn])
     stats = PathHeadingStats(
         mean_abs_deg=math.degrees(straight.mean_abs),

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import bisect
 import dataclasses
+import math
 
 import numpy as np
 from numpy.typing import NDArray
@@ -256,15 +257,42 @@ def path_heading_errors(path: TaughtPath, projection: PathProjection, yaw_rad: F
     return wrap_rad(np.asarray(yaw_rad, dtype=float) - path_yaw)
 
 
+def turn_sweep_excess(path: TaughtPath, projection: PathProjection, yaw_rad: FloatArray) -> FloatArray:
+    """How far each sample's heading is outside the headings the teach swept through around its
+    turn on the spot (0 inside; the run of segments within reach of the turn it is matched to).
+
+    On a turn the path heading is undefined, but the heading is still bounded: a robot turning
+    90° may face anywhere from the one leg's heading to the other's, not 56° past the second
+    (an overshoot). Samples off every turn's reach get 0.
+    """
+    zone = path.turn_on_spot_reach if path.turn_on_spot_reach is not None else path.turn_on_spot
+    yaw = np.unwrap(path.vertex_yaw_rad)
+    excess = np.zeros(projection.segment_index.size)
+    edges = np.diff(np.concatenate(([0], zone.astype(np.int8), [0])))
+    for first, end in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1), strict=True):
+        swept = yaw[first:end + 1]  # the vertices of segments first … end − 1
+        mid, half = (swept.max() + swept.min()) / 2, (swept.max() - swept.min()) / 2
+        on = (projection.segment_index >= first) & (projection.segment_index < end)
+        off_mid = np.abs(wrap_rad(np.asarray(yaw_rad, dtype=float)[on] - mid))
+        excess[on] = np.maximum(0.0, off_mid - half) if half < math.pi else 0.0
+    return excess
+
+
 def on_turn_on_spot(path: TaughtPath, projection: PathProjection, speed_mps: FloatArray | None = None,
-                    config: MetricsConfig | None = None) -> NDArray[np.bool_]:
+                    yaw_rate_radps: FloatArray | None = None, config: MetricsConfig | None = None,
+                    ) -> NDArray[np.bool_]:
     """True for samples matched to (or within the margin of) a turn-on-spot segment: their e_ψ
     is reported apart, the path heading being undefined where the robot turns in place. With
-    the samples' speeds, also those of a robot turning in place within reach of such a turn."""
+    the samples' speeds, also those of a robot turning in place within reach of such a turn:
+    slower than ``turn_in_place_speed_mps``, or turning about a point nearer than
+    ``turn_in_place_radius_m`` (a skid-steer robot's centre circles its ICR as it turns)."""
     zone = path.turn_on_spot if path.turn_on_spot_zone is None else path.turn_on_spot_zone
     turn = zone[projection.segment_index]
     if speed_mps is not None and path.turn_on_spot_reach is not None:
         config = config or MetricsConfig()
-        in_place = np.abs(np.asarray(speed_mps, dtype=float)) < config.turn_in_place_speed_mps
+        speed = np.abs(np.asarray(speed_mps, dtype=float))
+        in_place = speed < config.turn_in_place_speed_mps
+        if yaw_rate_radps is not None:
+            in_place |= speed < config.turn_in_place_radius_m * np.abs(np.asarray(yaw_rate_radps, dtype=float))
         turn = turn | (in_place & path.turn_on_spot_reach[projection.segment_index])
     return turn

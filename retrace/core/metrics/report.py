@@ -28,7 +28,7 @@ from retrace.core.metrics.cross_track import (
 )
 from retrace.core.metrics.final import FinalErrors, final_errors
 from retrace.core.metrics.keyframes import KeyframeStats, keyframe_errors, keyframe_stats
-from retrace.core.metrics.path import project, taught_path
+from retrace.core.metrics.path import project, taught_path, turn_sweep_excess
 from retrace.core.metrics.planner_quality import PlannerFrames, PlannerQuality, planner_quality
 from retrace.core.metrics.stability import StabilityReport, stability
 from retrace.core.metrics.success import SuccessVerdict, judge_success, wilson_interval
@@ -39,7 +39,7 @@ from retrace.core.metrics.trajectory import (
     Trajectory,
     interpolate_poses,
     resample,
-    speed_mps,
+    speed_and_yaw_rate,
     travelled_m,
 )
 from retrace.core.metrics.window import END_TIMEOUT, EvaluationWindow, after_first_metres, window_end, window_start
@@ -237,7 +237,7 @@ def evaluate_run(
     started_off_path = bool(projection.distance_m[0] > config.settling_tolerance_m)
     cross_all = cross_track_stats(projection, run.xy_m)
     cross_l0 = cross_track_stats(projection, run.xy_m, include=after_l0)
-    heading, e_psi, turn = path_heading_stats(path, projection, run.yaw_rad, speed_mps(run), config)
+    heading, e_psi, turn = path_heading_stats(path, projection, run.yaw_rad, *speed_and_yaw_rate(run), config)
 
     tracking = along = None
     ref_distance = None
@@ -281,6 +281,7 @@ def evaluate_run(
         path.length_m,
         include=after_l0 if started_off_path else None,
         config=config,
+        turn_sweep_excess_rad=turn_sweep_excess(path, projection, run.yaw_rad),
     )
     activity = command_activity(commands.between(window.t_start_s, window.t_end_s), config) if commands else None
 

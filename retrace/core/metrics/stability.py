@@ -80,10 +80,13 @@ def stability(
     path_length_m: float,
     include: NDArray[np.bool_] | None = None,
     config: MetricsConfig | None = None,
+    turn_sweep_excess_rad: FloatArray | None = None,
 ) -> StabilityReport:
     """Evaluate S1–S3 over the window's samples; ``include`` is the after-L0 mask for S1's |d|.
 
-    The drift trend is fitted against the progress s over the samples after settling.
+    On turns on the spot S1 bounds, instead of e_ψ, how far the heading strays outside the turn's
+    sweep (``turn_sweep_excess_rad``, when given). The drift trend is fitted against the
+    progress s over the samples after settling.
     """
     config = config or MetricsConfig()
     d = np.abs(np.asarray(distance_m, dtype=float))
@@ -91,6 +94,9 @@ def stability(
     max_d = float(d[keep].max()) if keep.any() else NAN
     e_psi = np.abs(np.asarray(path_heading_error_rad, dtype=float))[~np.asarray(turn_on_spot, dtype=bool)]
     max_psi = float(e_psi.max()) if e_psi.size else 0.0
+    if turn_sweep_excess_rad is not None:
+        on_turn = np.abs(np.asarray(turn_sweep_excess_rad, dtype=float))[np.asarray(turn_on_spot, dtype=bool)]
+        max_psi = max(max_psi, float(on_turn.max()) if on_turn.size else 0.0)
     s1 = max_d <= config.success.max_cross_track_m and max_psi <= config.max_path_heading_error_rad
     settle = settling_distance(travelled_m, d, config.settling_tolerance_m, config.settling_hold_m)
     off_path_start = d.size > 0 and d[0] > config.settling_tolerance_m

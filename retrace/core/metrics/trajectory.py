@@ -141,15 +141,17 @@ def travelled_m(xy_m: FloatArray) -> FloatArray:
     return np.concatenate(([0.0], np.cumsum(step_lengths_m(xy_m))))
 
 
-def speed_mps(trajectory: Trajectory, window_s: float = 0.5) -> FloatArray:
-    """Speed at each sample: displacement over ``window_s`` centred on it (shorter at the ends),
-    so that millimetre jitter (lateral skid) does not read as motion."""
+def speed_and_yaw_rate(trajectory: Trajectory, window_s: float = 1.0) -> tuple[FloatArray, FloatArray]:
+    """Speed (m/s) and yaw rate (rad/s) at each sample: displacement and heading change over
+    ``window_s`` centred on it (shorter at the ends), so that millimetre jitter (lateral skid)
+    does not read as motion."""
     t = trajectory.t_s
     if t.size < 2:
-        return np.zeros(t.size)
+        return np.zeros(t.size), np.zeros(t.size)
     lo = np.clip(t - window_s / 2, t[0], t[-1])
     hi = np.clip(t + window_s / 2, t[0], t[-1])
-    x0, y0, _ = interpolate_poses(trajectory, lo)
-    x1, y1, _ = interpolate_poses(trajectory, hi)
+    unwrapped = Trajectory(t, trajectory.x_m, trajectory.y_m, np.unwrap(trajectory.yaw_rad))
+    x0, y0, yaw0 = interpolate_poses(unwrapped, lo)
+    x1, y1, yaw1 = interpolate_poses(unwrapped, hi)
     span = np.maximum(hi - lo, 1e-9)
-    return np.hypot(x1 - x0, y1 - y0) / span
+    return np.hypot(x1 - x0, y1 - y0) / span, (yaw1 - yaw0) / span
