@@ -163,7 +163,7 @@ def replay_into_planner(workdir: Path, seconds: float) -> dict[str, float] | Non
     played = float(line.split(" in ")[1].split(" s")[0]) if " in " in line else total
     timeouts = next((int(x.split()[1]) for x in check.stderr.splitlines() if "did not all come back" in x), 0)
     return {"span_s": span, "played_s": played, "total_s": total, "speed_x": span / played, "timeouts": timeouts,
-            "result": next((x for x in check.stderr.splitlines() if x.startswith("check: ")), "?"),
+            "result": ([x for x in check.stderr.splitlines() if x.startswith("check: ")] or ["?"])[-1],
             "rc": check.returncode, "details": [x for x in check.stderr.splitlines() if x.startswith(("check", "  "))]}
 
 

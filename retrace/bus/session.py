@@ -187,11 +187,8 @@ class Bus:
         handler = zenoh.handlers.Callback(on_sample, indirect=False) if in_arrival_order else on_sample
         self._keep.append(self.session.declare_subscriber(key, handler))
 
-    def subscribe_raw(
-        self, key_expr: str, callback: Callable[[str, bytes, str], None], *, in_arrival_order: bool = False,
-    ) -> None:
-        """Untyped subscription for tools (echo, recorder): ``callback(key, payload, encoding)``;
-        ``in_arrival_order`` as for :meth:`subscribe`."""
+    def subscribe_raw(self, key_expr: str, callback: Callable[[str, bytes, str], None]) -> None:
+        """Untyped subscription for tools (echo, recorder): ``callback(key, payload, encoding)``."""
 
         def on_sample(sample: zenoh.Sample) -> None:
             if sample.kind != zenoh.SampleKind.PUT:
@@ -203,8 +200,7 @@ class Bus:
                 self.counters.add("callback_errors")
                 log.exception("callback for %s failed", sample.key_expr)
 
-        handler = zenoh.handlers.Callback(on_sample, indirect=False) if in_arrival_order else on_sample
-        self._keep.append(self.session.declare_subscriber(key_expr, handler))
+        self._keep.append(self.session.declare_subscriber(key_expr, on_sample))
 
     def latest(self, stream: str, cls: type[M], *, absolute: bool = False) -> Latest[M]:
         """A latest-only subscription, for frames: read it with ``take()``."""

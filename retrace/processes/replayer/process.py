@@ -49,7 +49,7 @@ DEFAULT_OUTPUTS = (keymod.PLANNER_REFERENCE, keymod.PLANNER_CORRECTION)
 #: planner queues 16 frames; a few in flight keep it busy without waiting on each round trip).
 LOCKSTEP_WINDOW = 4
 #: --check: a frame's outputs are given up on (reported missing) once none came for this long.
-LOCKSTEP_QUIET_S = 0.25
+LOCKSTEP_QUIET_S = 0.1
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -282,7 +282,7 @@ class Replayer:
                 self.cond.notify_all()
 
         for out in self.outputs:
-            self.bus.subscribe_raw(self.runtime.keys.data(out), on_output, in_arrival_order=True)
+            self.bus.subscribe_raw(self.runtime.keys.data(out), on_output)
 
     def expect(self, stamp_ns: int) -> None:
         """Note the outputs the live run produced for an input just published."""
