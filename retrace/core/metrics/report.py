@@ -480,7 +480,8 @@ def _table_notes(rows: Sequence[tuple[str, Mapping[str, Any]]]) -> list[str]:
         f"Success: goal ≤ {s['goal_radius_m']} m and ≤ {math.degrees(s['goal_heading_rad']):.0f}°, max |d| ≤ "
         f"{s['max_cross_track_m']} m, duration ≤ {s['duration_factor']}× nominal, no intervention/collision/fault; "
         "Wilson 95 % interval.",
-        "Stability: S1 bounded (|d|, |e_ψ| ≤ 45°), S2 settling for off-path starts, S3 no backtracking > "
+        "Stability: S1 bounded (|d|; |e_ψ| ≤ 45° to the teach heading, on turns on the spot ≤ 45° outside the "
+        "turn's sweep), S2 settling for off-path starts, S3 no backtracking > "
         f"{c['max_backtrack_m']} m and ≥ {100 * c['min_progress_fraction']:.0f} % progress.",
         f"Ground truth resampled at {c['resample_rate_hz']} Hz; window start: {', '.join(settings['start_rules'])}; "
         f"end: {', '.join(settings['end_rules'])}; L0 = {c['exclude_first_m']} m (off-path starts only).",
