@@ -251,3 +251,20 @@ def test_gains_are_set_at_run_time_and_validated(stack) -> None:
 
 def _wait_ready_controllers_only(watch) -> None:
     assert wait_for(lambda: all(n in watch.last for n in ("smc", "baseline")), 30)
+
+
+def test_a_tool_started_before_the_selector_gets_its_answer(processes, bus) -> None:
+    """`retrace control use` asks until someone answers (within its timeout): started before the
+    selector exists, it is answered once the selector is up, instead of failing at once."""
+    tool = subprocess.Popen([sys.executable, "-m", "retrace", "control", "--timeout-s", "30", "use", "none"],
+                            env={**os.environ}, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        time.sleep(1.0)
+        assert tool.poll() is None, tool.communicate()[0]  # no selector yet: still asking
+        processes.start("control-selector")
+        out, _ = tool.communicate(timeout=60)
+        assert tool.returncode == 0 and "ok: active: none" in out, out
+    finally:
+        if tool.poll() is None:
+            tool.kill()
+            tool.wait()
