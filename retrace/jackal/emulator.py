@@ -29,6 +29,7 @@ from collections.abc import Callable
 
 from retrace.jackal import jackal_messages as jm
 from retrace.jackal import rosserial
+from retrace.jackal.kinematics import twist_from_wheel_speeds
 from retrace.jackal.wheel_model import WheelModel
 
 log = logging.getLogger("retrace.jackal.emulator")
@@ -47,7 +48,8 @@ class EmulatorConfig:
     nmea_id: int = 128
     cmd_drive_id: int = 100
     wifi_id: int = 101
-    announce_imu_nmea: bool = True  # announced like the real MCU, never published here
+    announce_imu_nmea: bool = True  # announced like the real MCU (NMEA is never published)
+    imu_rate_hz: float = 0.0  # > 0: publish imu/data_raw (the real MCU: 50 Hz); needs announce_imu_nmea
     feedback_rate_hz: float = 50.0
     status_rate_hz: float = 1.0
     time_request_period_s: float = 2.5  # ros_lib SYNC_SECONDS·500 ms
@@ -82,6 +84,8 @@ class EmulatorFaults:
     ignore_time_replies: bool = False
     encoder_offset_left_rad: float = 0.0  # added to the reported measured_travel
     encoder_offset_right_rad: float = 0.0
+    gyro_bias_radps: float = 0.0  # added to the IMU's yaw rate
+    imu_silent: bool = False  # stop publishing imu/data_raw (a failed IMU)
 
     def jump_encoders(self, left_rad: float, right_rad: float) -> None:
         """Make the reported travel jump (an MCU reset or a float32 rollover)."""
@@ -129,9 +133,10 @@ class McuEmulator:
         self._last_time_reply_s = 0.0
         self._time_offset_s = 0.0
         self._next_feedback_s: float | None = None
+        self._next_imu_s: float | None = None
         self._next_status_s: float | None = None
         self._last_status_key: tuple[bool, bool] | None = None
-        self._feedback_seq = self._status_seq = 0
+        self._feedback_seq = self._status_seq = self._imu_seq = 0
         self.mode = jm.MODE_NONE
         self.targets_radps = (0.0, 0.0)  # as commanded
         self._last_command_s: float | None = None
@@ -327,6 +332,7 @@ class McuEmulator:
         self._configured_s = now_s
         self._last_time_reply_s = now_s
         self._next_feedback_s = now_s
+        self._next_imu_s = now_s if cfg.announce_imu_nmea and cfg.imu_rate_hz > 0 else None
         self._next_status_s = now_s
 
     def _on_drive(self, drive: jm.Drive, now_s: float) -> None:
@@ -398,6 +404,10 @@ class McuEmulator:
             self._next_feedback_s += period
             if self._next_feedback_s < now_s:  # fell behind: do not burst
                 self._next_feedback_s = now_s + period
+        if self._next_imu_s is not None and now_s >= self._next_imu_s and not f.imu_silent:
+            self._send(cfg.imu_id, self._imu(now_s).encode())
+            self.counts["imu_sent"] += 1
+            self._next_imu_s = max(self._next_imu_s + 1.0 / cfg.imu_rate_hz, now_s)  # no bursts
         status_key = (f.estop, f.drivers_active)
         due = self._next_status_s is not None and now_s >= self._next_status_s
         changed = self._last_status_key is not None and status_key != self._last_status_key
@@ -434,6 +444,20 @@ class McuEmulator:
                  f.driver_fault_right),
             40.0, 45.0, self.mode, actual,
         )
+
+    def _imu(self, now_s: float) -> jm.Imu:
+        """The gyro's yaw rate: the wheel model's true one if it has it (simulation), else what
+        the wheels turn the body at; plus the injected bias."""
+        true_rate = getattr(self.wheels, "yaw_rate_radps", None)
+        if true_rate is not None:
+            yaw_rate = true_rate(now_s)
+        else:
+            reading = self.wheels.read(now_s)
+            yaw_rate = twist_from_wheel_speeds(reading.left_velocity_radps, reading.right_velocity_radps)[1]
+        self._imu_seq += 1
+        return jm.Imu(jm.Header(self._imu_seq, self._stamp(now_s), "imu_link"),
+                      angular_velocity=(0.0, 0.0, yaw_rate + self.faults.gyro_bias_radps),
+                      linear_acceleration=(0.0, 0.0, 9.81))
 
     def _status(self, now_s: float) -> jm.Status:
         f = self.faults

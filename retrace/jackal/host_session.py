@@ -150,6 +150,9 @@ class HostSession:
                 elif name == jm.STATUS.name and jm.STATUS.name not in self.mismatches:
                     out.messages.append(jm.Status.decode(frame.payload))
                     self.counts["status_frames"] += 1
+                elif name == jm.IMU.name and jm.IMU.name not in self.mismatches:
+                    out.messages.append(jm.Imu.decode(frame.payload))
+                    self.counts["imu_frames"] += 1
                 else:
                     self.counts["ignored_topic_frames"] += 1
             else:

@@ -190,6 +190,36 @@ class Header:
         return cls(seq, Time(sec, nsec), r.string())
 
 
+_IMU_BODY = "<4d9d3d9d3d9d"
+
+
+@dataclasses.dataclass(frozen=True)
+class Imu:
+    """sensor_msgs/Imu (MCU→PC on ``imu/data_raw``, 312 + n bytes, §5.7): the raw IMU; retrace
+    uses ``angular_velocity`` z (rad/s, body frame) for a gyro heading."""
+
+    header: Header = Header()
+    orientation: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 1.0)
+    orientation_covariance: tuple[float, ...] = (-1.0,) + (0.0,) * 8  # −1: no orientation estimate
+    angular_velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    angular_velocity_covariance: tuple[float, ...] = (0.0,) * 9
+    linear_acceleration: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    linear_acceleration_covariance: tuple[float, ...] = (0.0,) * 9
+
+    def encode(self) -> bytes:
+        return self.header.encode() + struct.pack(
+            _IMU_BODY, *self.orientation, *self.orientation_covariance, *self.angular_velocity,
+            *self.angular_velocity_covariance, *self.linear_acceleration, *self.linear_acceleration_covariance)
+
+    @classmethod
+    def decode(cls, payload: bytes) -> Imu:
+        r = _Reader(payload, "sensor_msgs/Imu")
+        header = Header.read(r)
+        v = r.take(_IMU_BODY)
+        r.done()
+        return cls(header, v[0:4], v[4:13], v[13:16], v[16:25], v[25:28], v[28:37])
+
+
 # ------------------------------------------------------------------------------------------
 # jackal_msgs
 # ------------------------------------------------------------------------------------------

@@ -45,6 +45,12 @@ class SimulatedWheels:
         with self._lock:
             return self.robot.wheel_reading()
 
+    def yaw_rate_radps(self, now_s: float) -> float:
+        """What a gyro measures: the robot's true yaw rate (slip included) at its latest step, plus
+        the robot's gyro bias."""
+        with self._lock:
+            return self.robot.ground_truth().omega_radps + self.robot.gyro_bias_radps
+
     def step(self, dt_s: float) -> None:
         """Advance the robot by ``dt_s`` under the current targets."""
         vx_ref, omega_ref = self.reference_twist()

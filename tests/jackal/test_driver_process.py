@@ -354,3 +354,25 @@ def test_against_the_mcu_emulator_process(processes, bus, commands, driver_view,
         return replies[0].counters.get("drive_frames", 0) if replies else 0
 
     assert wait_for(lambda: emulator_drive_frames() > 10, 5)
+
+
+def test_imu_heading_follows_the_gyro_and_falls_back_to_the_wheels(emulators, processes, commands, driver_view,
+                                                                   tmp_path):
+    """`--heading imu`: the MCU's imu/data_raw yaw rate is the heading. Standing still with a gyro
+    biased 0.2 rad/s, the heading turns at 0.2 rad/s (the wheels say it does not turn); when the
+    IMU stops, the wheels take over and the fallbacks are counted."""
+    emu = emulators(dataclasses.replace(ODD_IDS, imu_rate_hz=50.0))
+    emu.faults.gyro_bias_radps = 0.2
+    start_driver(processes, tmp_path / "jackal", "--heading", "imu")
+    wait_driving(emu, commands, 0.0)
+    assert wait_for(lambda: len(driver_view.odom) > 5 and driver_view.counters().get("imu_frames", 0) > 10, 15)
+    yaw0, t0 = driver_view.odom[-1].yaw_rad, time.monotonic()
+    time.sleep(1.5)
+    turned = driver_view.odom[-1].yaw_rad - yaw0
+    assert turned / (time.monotonic() - t0) == pytest.approx(0.2, rel=0.25)
+    assert driver_view.odom[-1].x_m == pytest.approx(0.0, abs=1e-6)
+    emu.faults.imu_silent = True
+    assert wait_for(lambda: driver_view.counters().get("gyro_fallbacks", 0) > 10, 10)
+    yaw1 = driver_view.odom[-1].yaw_rad
+    time.sleep(0.5)
+    assert driver_view.odom[-1].yaw_rad == pytest.approx(yaw1, abs=1e-6)  # wheels: not turning

@@ -80,3 +80,13 @@ def test_non_finite_floats_decode_as_floats_for_the_driver_to_reject() -> None:
     payload = struct.pack("<b2f", 0, math.nan, math.inf)
     d = jm.Drive.decode(payload)
     assert math.isnan(d.left) and math.isinf(d.right)
+
+
+def test_imu_layout_and_roundtrip() -> None:
+    imu = jm.Imu(jm.Header(7, jm.Time(3, 500), "imu_link"), angular_velocity=(0.01, -0.02, 0.3),
+                 linear_acceleration=(0.1, 0.0, 9.81))
+    data = imu.encode()
+    assert len(data) == 312 + len("imu_link")  # §5.7
+    assert jm.Imu.decode(data) == imu
+    with pytest.raises(jm.RosDecodeError):
+        jm.Imu.decode(data[:-8])

@@ -105,3 +105,27 @@ def test_relatch_keeps_the_pose_across_an_mcu_reset() -> None:
     assert odo.x_m == x
     odo.update(0.3, 0.3, 0.0, 0.0)
     assert odo.x_m == pytest.approx(x + 0.2 * WHEEL_RADIUS_M)
+
+
+def test_gyro_heading_replaces_the_wheels_and_falls_back_without_it() -> None:
+    """Wheels driving straight while the gyro says 0.5 rad/s: the heading is the gyro's and the
+    path curves with it. Without fresh gyro samples the wheels' heading change is used, counted."""
+    odo, wheels = WheelOdometer(heading_from_gyro=True), FirstOrderWheels(tau_s=0.05)
+    wheels.set_targets(*wheel_speeds_from_twist(0.5, 0.0))
+    for i in range(101):  # 2 s at 50 Hz, the IMU at the same rate
+        t = i / 50.0
+        odo.add_gyro(t, 0.5)
+        r = wheels.read(t)
+        odo.update(r.left_travel_rad, r.right_travel_rad, r.left_velocity_radps, r.right_velocity_radps)
+    est = odo.estimate()
+    assert est.yaw_rad == pytest.approx(1.0, abs=0.02) and est.y_m > 0.2  # turned with the gyro
+    assert odo.gyro_fallbacks == 0
+    wheels.set_targets(*wheel_speeds_from_twist(0.0, 1.0))  # now the wheels turn, the IMU is silent
+    for i in range(101, 151):
+        r = wheels.read(i / 50.0)
+        odo.update(r.left_travel_rad, r.right_travel_rad, r.left_velocity_radps, r.right_velocity_radps)
+    assert odo.gyro_fallbacks == 50 and odo.estimate().yaw_rad > est.yaw_rad + 0.5
+    odo.add_gyro(10.0, 0.0)  # after a gap: not integrated across it
+    assert odo.gyro_gaps == 1 and odo.gyro_yaw_rad == pytest.approx(1.0, abs=0.02)
+    odo.add_gyro(10.02, float("nan"))
+    assert odo.rejected_samples == 1

@@ -69,6 +69,10 @@ def build_parser() -> argparse.ArgumentParser:
                         help="re-handshake when no time request or TopicInfo arrived for this long (s)")
     parser.add_argument("--reopen-s", type=float, default=2.0,
                         help="retry opening a missing port this often (s)")
+    parser.add_argument("--heading", choices=["wheels", "imu"], default="wheels",
+                        help="odometry heading from the wheels, or integrated from the MCU's "
+                             "imu/data_raw yaw rate (as the stock odometry/filtered; falls back to the "
+                             "wheels while no IMU sample comes)")
     add_process_arguments(parser, default_name=KIND)
     return parser
 
@@ -107,7 +111,7 @@ class JackalDriver:
                                            args.max_accel_mps2, args.max_yaw_accel_radps2))
         self.session = HostSession(SessionConfig(silence_s=args.silence_s, sync_timeout_s=args.sync_timeout_s))
         self.parser = rosserial.FrameParser()
-        self.odometer = WheelOdometer()
+        self.odometer = WheelOdometer(heading_from_gyro=args.heading == "imu")
         self.port: serial.Serial | None = None
         self._next_open_s = 0.0
         self._reported: collections.Counter[str] = collections.Counter()
@@ -242,6 +246,8 @@ class JackalDriver:
                     self._on_feedback(message)
                 elif isinstance(message, jm.Status):
                     self._status = message
+                elif isinstance(message, jm.Imu):
+                    self.odometer.add_gyro(message.header.stamp.to_ns() * 1e-9, message.angular_velocity[2])
                 elif isinstance(message, jm.Log):
                     self.log.info("MCU %s: %s", jm.LOG_LEVELS[min(message.level, 4)], message.msg)
         if self.session.counts["unknown_topic_frames"] > self._reported["unknown_topic_frames"]:
@@ -392,6 +398,9 @@ class JackalDriver:
         current.update(self.parser.counts)
         current["checksum_errors"] = (self.parser.counts["length_checksum_errors"]
                                       + self.parser.counts["body_checksum_errors"])
+        if self.odometer.heading_from_gyro:
+            current["gyro_fallbacks"] = self.odometer.gyro_fallbacks
+            current["gyro_gaps"] = self.odometer.gyro_gaps
         for name, value in current.items():
             delta = value - self._reported[name]
             if delta:

@@ -32,6 +32,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--command-timeout-s", type=float, default=defaults.command_timeout_s,
                         help="the emulated MCU's own command timeout (s)")
     parser.add_argument("--tau-s", type=float, default=0.05, help="wheel speed time constant (s)")
+    parser.add_argument("--imu-rate-hz", type=float, default=defaults.imu_rate_hz,
+                        help="publish imu/data_raw at this rate (the real MCU: 50; default 0: not at all)")
+    parser.add_argument("--gyro-bias-radps", type=float, default=0.0, help="bias added to the IMU's yaw rate")
     parser.add_argument("--md5-mismatch", action="append", default=[], metavar="TOPIC",
                         help="announce TOPIC with a wrong md5 (repeatable; the driver must refuse)")
     parser.add_argument("--estop", action="store_true", help="start with the external stop asserted")
@@ -46,9 +49,10 @@ def main(argv: list[str] | None = None) -> int:
     config = EmulatorConfig(
         feedback_id=args.feedback_id, status_id=args.status_id, cmd_drive_id=args.cmd_drive_id,
         wifi_id=args.wifi_id, feedback_rate_hz=args.feedback_rate_hz, status_rate_hz=args.status_rate_hz,
-        command_timeout_s=args.command_timeout_s,
+        command_timeout_s=args.command_timeout_s, imu_rate_hz=args.imu_rate_hz,
     )
     emulator = McuEmulator(FirstOrderWheels(tau_s=args.tau_s), config)
+    emulator.faults.gyro_bias_radps = args.gyro_bias_radps
     emulator.faults.md5_mismatch = set(args.md5_mismatch)
     emulator.faults.estop = args.estop
     path = emulator.open(args.link)

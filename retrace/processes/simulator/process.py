@@ -73,6 +73,8 @@ def build_parser() -> argparse.ArgumentParser:
                         help="encoder scale factor k (0.7–1.3 corrupts odometry; default 1)")
     parser.add_argument("--gyro-heading", action="store_true",
                         help="--direct odometry takes heading from a simulated gyro, not the wheels")
+    parser.add_argument("--imu-rate-hz", type=float, default=0.0,
+                        help="the emulated MCU publishes imu/data_raw (the true yaw rate) at this rate (0: not)")
     parser.add_argument("--direct", action="store_true",
                         help="no MCU/driver: take cmd_vel directly and publish odom")
     add_process_arguments(parser, default_name="sim")
@@ -115,14 +117,14 @@ class DirectCommands:
             self.wheels.set_targets(*wheel_speeds_from_twist(latest[1], latest[2]))
 
 
-def _make_emulator(wheels: SimulatedWheels, link: str | None, runtime: ProcessRuntime) -> Any:
+def _make_emulator(wheels: SimulatedWheels, link: str | None, runtime: ProcessRuntime, imu_rate_hz: float = 0.0) -> Any:
     """The MCU emulator on a fresh pty (None if the emulator module is not installed)."""
     try:
         emulator_mod = importlib.import_module("retrace.jackal.emulator")
     except ImportError as exc:
         runtime.log.error("MCU emulator unavailable (%s): use --direct", exc)
         return None
-    emulator = emulator_mod.McuEmulator(wheels)
+    emulator = emulator_mod.McuEmulator(wheels, emulator_mod.EmulatorConfig(imu_rate_hz=imu_rate_hz))
     path = emulator.open(link)
     runtime.info["pty"] = str(link or path)
     runtime.log.info("emulated MCU on %s%s", path, f" (link {link})" if link else "")
@@ -152,7 +154,7 @@ def main(argv: list[str] | None = None) -> int:
     odom_pub = runtime.bus.publisher(keys.ODOM, messages.WheelOdometry) if direct else None
     if direct:
         runtime.bus.subscribe(keys.CMD_VEL, messages.VelocityCommand, direct.on_command)
-    emulator = None if direct else _make_emulator(wheels, args.pty_link, runtime)
+    emulator = None if direct else _make_emulator(wheels, args.pty_link, runtime, args.imu_rate_hz)
     runtime.state = "running"
     try:
         _run(runtime, robot, wheels, emulator, direct, clock_pub, truth_pub, odom_pub, args.rate)
