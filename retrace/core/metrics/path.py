@@ -96,7 +96,7 @@ def taught_path(
         group = np.cumsum(keep) - 1
         same = group[1:] == group[:-1]
         np.add.at(turned_in_place, group[1:][same], np.abs(np.diff(np.unwrap(yaw)))[same])
-    turn = _turn_on_spot_segments(s, vertex_yaw, config, turned_in_place, vertices)
+    turn = _turn_on_spot_segments(vertices, s, vertex_yaw, config, turned_in_place)
     return TaughtPath(vertices, s, vertex_yaw, heading, turn, seg, seg_len,
                       _near(s, turn, config.turn_on_spot_margin_m), _near(s, turn, config.turn_in_place_reach_m))
 
@@ -132,26 +132,18 @@ def _within_radius(
     return lo, hi
 
 
-def _turn_on_spot_segments(s_m: FloatArray, vertex_yaw_rad: FloatArray, config: MetricsConfig,
-                           turned_in_place_rad: FloatArray | None = None,
-                           vertices_m: FloatArray | None = None) -> NDArray[np.bool_]:
+def _turn_on_spot_segments(vertices_m: FloatArray, s_m: FloatArray, vertex_yaw_rad: FloatArray,
+                           config: MetricsConfig, turned_in_place_rad: FloatArray) -> NDArray[np.bool_]:
     """Segments whose ends see a heading change > threshold among the path vertices closer than
-    r_turn to them (§3.3; without ``vertices_m``: within ±r_turn of arc length).
+    r_turn to them (§3.3), counting what the robot turned standing on a vertex.
 
     The change is the total one (Σ|Δψ|), not the net one: a −45° turn followed on the spot by a
     +45° turn changes the heading by 90° where it stands, though it ends where it began."""
     yaw = np.unwrap(vertex_yaw_rad)
-    radius = config.turn_on_spot_radius_m
-    if vertices_m is not None:
-        lo, hi = _within_radius(vertices_m, s_m, radius)
-    else:
-        lo = np.searchsorted(s_m, s_m - radius, side="left")
-        hi = np.searchsorted(s_m, s_m + radius, side="right") - 1
+    lo, hi = _within_radius(vertices_m, s_m, config.turn_on_spot_radius_m)
     total = np.concatenate([[0.0], np.cumsum(np.abs(np.diff(yaw)))])
-    change = total[hi] - total[lo]
-    if turned_in_place_rad is not None:
-        in_place = np.concatenate([[0.0], np.cumsum(turned_in_place_rad)])
-        change = change + in_place[hi + 1] - in_place[lo]
+    in_place = np.concatenate([[0.0], np.cumsum(turned_in_place_rad)])
+    change = total[hi] - total[lo] + in_place[hi + 1] - in_place[lo]
     vertex_turn = change > config.turn_on_spot_heading_change_rad
     return vertex_turn[:-1] | vertex_turn[1:]
 
