@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import os
 import select
 import sys
 import termios
@@ -18,9 +17,7 @@ import time
 import tty
 
 from retrace import messages
-from retrace.bus.config import BusConfig
-from retrace.bus.session import Bus
-from retrace.runtime.process import DEFAULT_ROBOT
+from retrace.cli.client import add_client_arguments, open_client_bus
 
 RATE_HZ = 20.0
 
@@ -57,12 +54,12 @@ def build_parser() -> argparse.ArgumentParser:
     """Options of ``retrace teleop``."""
     parser = argparse.ArgumentParser(prog="retrace teleop", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--robot", default=os.environ.get("RETRACE_ROBOT", DEFAULT_ROBOT), help="namespace")
     parser.add_argument("--stream", default="cmd_vel", help="stream to publish on (default cmd_vel)")
     parser.add_argument("--speed-step", type=float, default=0.05, help="m/s per w/s press")
     parser.add_argument("--turn-step", type=float, default=0.1, help="rad/s per a/d press")
     parser.add_argument("--max-speed", type=float, default=0.6, help="m/s")
     parser.add_argument("--max-turn", type=float, default=1.5, help="rad/s")
+    add_client_arguments(parser)
     return parser
 
 
@@ -72,7 +69,7 @@ def main(argv: list[str] | None = None) -> int:
     if not sys.stdin.isatty():
         print("retrace teleop: needs a terminal on stdin", file=sys.stderr)
         return 2
-    bus = Bus(args.robot, dataclasses.replace(BusConfig.from_env(), hold_rendezvous=False))  # a tool: joins only
+    bus = open_client_bus(args)
     pub = bus.publisher(args.stream, messages.VelocityCommand, command=True)
     cmd: TeleopCommand | None = TeleopCommand()
     fd = sys.stdin.fileno()

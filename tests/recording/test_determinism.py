@@ -54,7 +54,7 @@ def live_anomalies(recorded) -> list[str]:
     answered = {stamp for kind, stamp in outputs if kind == "correction"}
     frames = [m.publish_time_ns for m in recorded if m.topic.endswith("camera/image")]
     first = min(answered, default=0)
-    found += [f"frame @{f} never answered (dropped by the latest-only subscription)"
+    found += [f"frame @{f} never answered (dropped from a full frame queue)"
               for f in frames if f > first and f not in answered]
     return found
 

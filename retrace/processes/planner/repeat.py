@@ -29,7 +29,7 @@ ODOM_QUEUE = 1000
 #: Frames waiting for the odometry stamped at or after them (a few frames at most in practice).
 FRAME_QUEUE = 16
 #: A frame whose later odometry has not come after this long (wall time) is used anyway: odometry
-#: stopped, or a replay in lockstep waits for the frame's correction (odometry comes at 50 Hz).
+#: stopped (it comes at 50 Hz), or the replay ended.
 FRAME_HOLD_S = 0.05
 
 
