@@ -117,7 +117,7 @@ def run_sweep(law_kind: str, n: int = 100, seed: int = 4) -> list[tuple[Case, Re
     refs = {(k, v): trajectory(k, v) for k in KINDS for v in SPEEDS_MPS}
     out = []
     for case in cases(n, seed):
-        law = make_law(law_kind, CommandLimits.for_robot(case.speed_mps + 0.3))
+        law = make_law(law_kind, CommandLimits.for_robot(case.speed_mps + 0.3, catch_up_fraction=0.0))
         out.append((case, simulate(law, case, refs[(case.kind, case.speed_mps)])))
     return out
 
@@ -190,7 +190,7 @@ def run_terrain_sweep(law_kind: str, terrain_name: str, n: int = 12, seed: int =
     refs = {(k, v): trajectory(k, v) for k in KINDS for v in SPEEDS_MPS}
     out = []
     for i, case in enumerate(cases(n, seed)):
-        law = make_law(law_kind, CommandLimits.for_robot(case.speed_mps + 0.3))
+        law = make_law(law_kind, CommandLimits.for_robot(case.speed_mps + 0.3, catch_up_fraction=0.0))
         out.append((case, simulate_on_terrain(law, case, refs[(case.kind, case.speed_mps)], terrain_name, i)))
     return out
 
@@ -219,7 +219,7 @@ def run_ablation(n: int = 100, seed: int = 4) -> dict[str, dict[str, float]]:
         params = dc.replace(SmcParams(), **changes)
         results = []
         for case in cases(n, seed):
-            law = SmcLaw(CommandLimits.for_robot(case.speed_mps + 0.3), params)
+            law = SmcLaw(CommandLimits.for_robot(case.speed_mps + 0.3, catch_up_fraction=0.0), params)
             results.append((case, simulate(law, case, refs[(case.kind, case.speed_mps)])))
         out[label] = summary(results)
     return out

@@ -19,8 +19,15 @@ AHEAD = TrackingReference(0.3, 0.1, 0.0, 0.35, 0.0)
 
 
 def test_limit_clips_speed_and_ramps_within_acceleration() -> None:
-    out = limit(Command(5.0, -9.0), Command(0.0, 0.0), LIMITS, 0.02)
-    assert out == Command(pytest.approx(0.35), pytest.approx(-0.5))  # 25 rad/s² × 0.02 s
+    out = limit(Command(5.0, -9.0), Command(0.3, 0.0), LIMITS, 0.02)
+    assert out == Command(pytest.approx(0.42), pytest.approx(-0.5))  # 0.35 + 20 % catch-up; 25 rad/s² × 0.02 s
+    hard = CommandLimits.for_robot(0.35, catch_up_fraction=0.0)
+    assert limit(Command(5.0, 0.0), Command(0.35, 0.0), hard, 0.02).vx_mps == pytest.approx(0.35)
+    assert CommandLimits.for_robot(1.9).speed_limit_mps == pytest.approx(2.0)  # never above the Jackal's
+    assert CommandLimits.for_robot(5.0).max_speed_mps == pytest.approx(2.0)
+    for bad in (-0.1, 1.5, math.nan):
+        with pytest.raises(ValueError, match="catch_up_fraction"):
+            CommandLimits.for_robot(0.35, catch_up_fraction=bad).validate()
     out = limit(Command(0.1, 0.0), Command(0.3, 0.0), LIMITS, 0.001)
     assert out.vx_mps == pytest.approx(0.28)  # 20 m/s² × 1 ms
     assert limit(Command(math.nan, 1.0), Command(0.2, 0.0), LIMITS, 0.02) == Command(pytest.approx(0.0), 0.0)
@@ -123,7 +130,7 @@ def test_smc_integrators_do_not_wind_up_against_the_speed_limit() -> None:
     from retrace.core.control.law import SmcLaw
     from retrace.core.control.limits import CommandLimits
 
-    law = SmcLaw(CommandLimits.for_robot(0.35))
+    law = SmcLaw(CommandLimits.for_robot(0.35, catch_up_fraction=0.0))
     for k in range(1500):  # 30 s at 50 Hz, the reference 0.1 m ahead, both at 0.35 m/s
         x = 0.35 * 0.02 * k
         law.step(TrackingState(x, 0.0, 0.0, 0.35, 0.0), TrackingReference(x + 0.1, 0.0, 0.0, 0.35, 0.0, 0.0, 0.0),
@@ -134,3 +141,24 @@ def test_smc_integrators_do_not_wind_up_against_the_speed_limit() -> None:
     command = law.step(TrackingState(x, 0.0, 0.0, 0.35, 0.0), TrackingReference(x + 0.1, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
                        0.02)
     assert command.vx_mps < 0.35
+
+
+@pytest.mark.parametrize("catch_up", [0.0, 0.2])
+def test_smc_catches_up_with_a_reference_cruising_at_the_commanded_maximum(catch_up: float) -> None:
+    """A robot 0.3 m behind a reference that runs at the commanded maximum (as after a turn on the
+    spot) makes the lag up only with catch-up headroom; capped at the maximum it stays behind."""
+    law = SmcLaw(CommandLimits.for_robot(0.35, catch_up_fraction=catch_up))
+    dt, x, vx = 0.02, -0.3, 0.35
+    top = 0.0
+    for k in range(750):  # 15 s at 50 Hz; the robot's velocity loop is a first-order lag of 0.1 s
+        x_ref = 0.35 * dt * k
+        command = law.step(TrackingState(x, 0.0, 0.0, vx, 0.0), TrackingReference(x_ref, 0.0, 0.0, 0.35, 0.0), dt)
+        top = max(top, command.vx_mps)
+        vx += (command.vx_mps - vx) * dt / 0.1
+        x += vx * dt
+    lag_m = x_ref - x
+    assert top <= 0.35 * (1 + catch_up) + 1e-9
+    if catch_up:
+        assert lag_m < 0.02 and top > 0.36
+    else:
+        assert lag_m > 0.28

@@ -239,11 +239,16 @@ def test_gains_are_set_at_run_time_and_validated(stack) -> None:
     (reply,) = bus.request(key, messages.ServiceReply, payload=pack_params({"k1": "12.5", "lambda2": "2.0"}),
                            timeout_s=3)
     assert reply.ok and float(reply.values["k1"]) == 12.5
-    for bad in ({"k1": "-3"}, {"k1": "nan"}, {"warp": "9"}, {"tau1": "fast"}):
+    (reply,) = bus.request(key, messages.ServiceReply, payload=pack_params({"catch_up_fraction": "0.1"}),
+                           timeout_s=3)
+    assert reply.ok and float(reply.values["catch_up_fraction"]) == 0.1  # a command limit, set alongside
+    for bad in ({"k1": "-3"}, {"k1": "nan"}, {"warp": "9"}, {"tau1": "fast"}, {"catch_up_fraction": "2"},
+                {"max_speed_mps": "-1"}):
         (reply,) = bus.request(key, messages.ServiceReply, payload=pack_params(bad), timeout_s=3)
         assert not reply.ok, bad
     (reply,) = bus.request(key, messages.ServiceReply, timeout_s=3)
     assert float(reply.values["k1"]) == 12.5 and float(reply.values["lambda2"]) == 2.0  # unchanged by refusals
+    assert float(reply.values["catch_up_fraction"]) == 0.1 and float(reply.values["max_speed_mps"]) == 0.35
     out = subprocess.run([sys.executable, "-m", "retrace", "control", "set", "baseline", "k_beta=2"],
                          cwd=ROOT, capture_output=True, text=True, timeout=60)
     assert out.returncode == 1 and "stability" in out.stdout

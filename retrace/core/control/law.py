@@ -119,9 +119,10 @@ class SmcLaw(ControlLaw):
     def _compute(self, state: TrackingState, reference: TrackingReference, dt_s: float) -> Command:
         out, memory = smc_step(state, reference, self.params, self.memory, dt_s)
         # Anti-windup (clamping): an integrator whose command is cut by the speed limit does not
-        # integrate. Without it, a reference that runs at the speed limit (the robot can never
-        # catch up) winds σ1 to its bound, and the robot drives on through the next stop.
-        keep1 = abs(out.vx_ref_mps) >= self.limits.max_speed_mps
+        # integrate. Without it, a reference that runs at the speed limit (no catch-up headroom:
+        # the robot can never catch up) winds σ1 to its bound, and the robot drives on through the
+        # next stop.
+        keep1 = abs(out.vx_ref_mps) >= self.limits.speed_limit_mps
         keep2 = abs(out.omega_ref_radps) >= self.limits.max_yaw_rate_radps
         self.memory = SmcMemory(self.memory.sigma1 if keep1 else memory.sigma1,
                                 self.memory.sigma2 if keep2 else memory.sigma2)

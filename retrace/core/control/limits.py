@@ -1,5 +1,12 @@
 """Command limits: the robot's speed and acceleration limits and the commanded maximum speed.
 
+A tracking law follows a reference that itself runs at the commanded maximum speed, so a command
+capped exactly there could never make up a lag (one start-up or one turn behind, it would stay
+behind for the rest of the straight). The speed limit of the commands is therefore the commanded
+maximum plus ``catch_up_fraction`` of it (never above the robot's limit); a law that only drives
+at ``max_speed_mps`` (the baseline's v_max) is unaffected, and ``catch_up_fraction = 0`` makes the
+commanded maximum a hard limit.
+
 ``limit`` clips a raw command to the speed limits, then ramps it from the previous command within
 the acceleration limits. Starting the ramp from the command currently applied to the robot is what
 makes a controller switch bumpless (no step beyond the acceleration limits).
@@ -18,6 +25,8 @@ MAX_ABS_SPEED_MPS = 10.0
 MAX_ABS_YAW_RATE_RADPS = 20.0
 MAX_ABS_ACCEL_MPS2 = 100.0
 MAX_ABS_YAW_ACCEL_RADPS2 = 200.0
+#: Headroom above the commanded maximum speed for catching up with the reference (fraction of it).
+DEFAULT_CATCH_UP_FRACTION = 0.2
 
 
 @dataclasses.dataclass(frozen=True)
@@ -37,23 +46,34 @@ ZERO = Command(0.0, 0.0)
 
 @dataclasses.dataclass(frozen=True)
 class CommandLimits:
-    """Speed limit (robot's and commanded maximum, whichever is lower) and acceleration limits."""
+    """Commanded maximum speed (never above the robot's), catch-up headroom, acceleration limits."""
 
     max_speed_mps: float = 0.35
     max_yaw_rate_radps: float = JACKAL_LIMITS.max_yaw_rate_radps
     max_accel_mps2: float = JACKAL_LIMITS.max_accel_mps2
     max_yaw_accel_radps2: float = JACKAL_LIMITS.max_yaw_accel_radps2
+    catch_up_fraction: float = DEFAULT_CATCH_UP_FRACTION
+    robot_max_speed_mps: float = JACKAL_LIMITS.max_speed_mps
 
     @classmethod
-    def for_robot(cls, max_speed_mps: float, robot: Limits = JACKAL_LIMITS) -> CommandLimits:
+    def for_robot(cls, max_speed_mps: float, robot: Limits = JACKAL_LIMITS,
+                  catch_up_fraction: float = DEFAULT_CATCH_UP_FRACTION) -> CommandLimits:
         """The robot's limits with the commanded maximum speed (never above the robot's)."""
         return cls(min(max_speed_mps, robot.max_speed_mps), robot.max_yaw_rate_radps,
-                   robot.max_accel_mps2, robot.max_yaw_accel_radps2)
+                   robot.max_accel_mps2, robot.max_yaw_accel_radps2, catch_up_fraction, robot.max_speed_mps)
+
+    @property
+    def speed_limit_mps(self) -> float:
+        """|vx| bound of the commands: the commanded maximum plus the catch-up headroom."""
+        return min(self.max_speed_mps * (1.0 + self.catch_up_fraction), self.robot_max_speed_mps)
 
     def validate(self) -> None:
-        """Raise ValueError unless every limit is a positive finite number."""
+        """Raise ValueError unless every limit is positive and finite and the headroom in [0, 1]."""
         for name, value in dataclasses.asdict(self).items():
-            if not (math.isfinite(value) and value > 0):
+            if name == "catch_up_fraction":
+                if not (math.isfinite(value) and 0.0 <= value <= 1.0):
+                    raise ValueError(f"limit {name}={value} must be within [0, 1]")
+            elif not (math.isfinite(value) and value > 0):
                 raise ValueError(f"limit {name}={value} must be positive and finite")
 
 
@@ -62,8 +82,8 @@ def _clamp(value: float, bound: float) -> float:
 
 
 def clip(command: Command, limits: CommandLimits) -> Command:
-    """The command with each component clipped to its speed limit."""
-    return Command(_clamp(command.vx_mps, limits.max_speed_mps),
+    """The command with each component clipped to its speed limit (vx: with the catch-up headroom)."""
+    return Command(_clamp(command.vx_mps, limits.speed_limit_mps),
                    _clamp(command.omega_radps, limits.max_yaw_rate_radps))
 
 

@@ -21,12 +21,14 @@ from retrace import messages
 from retrace.bus import keys
 from retrace.core.control.errors import TrackingReference, TrackingState
 from retrace.core.control.law import LAWS, make_law, parse_gains
-from retrace.core.control.limits import ZERO, Command, CommandLimits
+from retrace.core.control.limits import DEFAULT_CATCH_UP_FRACTION, ZERO, Command, CommandLimits
 from retrace.core.ssmr import JACKAL_LIMITS
 from retrace.processes.controller.requests import request_params
 from retrace.runtime.process import ProcessRuntime, add_process_arguments
 
 KIND = "controller"
+#: Command limits that the gains service sets alongside the law's gains.
+LIMIT_GAINS = ("max_speed_mps", "catch_up_fraction")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -36,6 +38,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--rate-hz", type=float, default=50.0, help="command rate (default 50 Hz)")
     parser.add_argument("--max-speed-mps", type=float, default=0.35,
                         help="commanded maximum speed (default 0.35 m/s, the paper's)")
+    parser.add_argument("--catch-up-fraction", type=float, default=DEFAULT_CATCH_UP_FRACTION,
+                        help="a tracking law may exceed the commanded maximum by this fraction to catch up "
+                             f"with its reference (default {DEFAULT_CATCH_UP_FRACTION}; 0: a hard maximum)")
     parser.add_argument("--max-accel-mps2", type=float, default=JACKAL_LIMITS.max_accel_mps2,
                         help=f"command ramp limit (default the Jackal's {JACKAL_LIMITS.max_accel_mps2} m/s²)")
     parser.add_argument("--max-yaw-accel-radps2", type=float, default=JACKAL_LIMITS.max_yaw_accel_radps2,
@@ -114,19 +119,20 @@ class Controller:
         try:
             params = request_params(params, payload)
             changes = dict(params)
-            max_speed = changes.pop("max_speed_mps", None)
+            limit_changes = parse_gains({name: changes.pop(name) for name in LIMIT_GAINS if name in changes})
             values = parse_gains(changes)
             limits = None
-            if max_speed is not None:
-                (speed,) = parse_gains({"max_speed_mps": max_speed}).values()
-                limits = dataclasses.replace(self.law.limits, max_speed_mps=min(speed, JACKAL_LIMITS.max_speed_mps))
+            if limit_changes:
+                if "max_speed_mps" in limit_changes:
+                    limit_changes["max_speed_mps"] = min(limit_changes["max_speed_mps"], JACKAL_LIMITS.max_speed_mps)
+                limits = dataclasses.replace(self.law.limits, **limit_changes)
                 limits.validate()
             with self.lock:
                 if values:
                     self.law.set_gains(values)
                 if limits is not None:
                     self.law.set_limits(limits)
-                gains = {**self.law.gains(), "max_speed_mps": self.law.limits.max_speed_mps}
+                gains = {**self.law.gains(), **{name: getattr(self.law.limits, name) for name in LIMIT_GAINS}}
         except ValueError as exc:
             self.runtime.counters.add("gains_refused")
             self.runtime.log.warning("gains refused: %s", exc)
@@ -181,11 +187,14 @@ def main(argv: list[str] | None = None) -> int:
     if not (0 < args.rate_hz <= 1000 and min(args.max_speed_mps, args.stale_s, args.max_accel_mps2,
                                              args.max_yaw_accel_radps2) > 0):
         build_parser().error("--rate-hz, --max-speed-mps, --max-*-accel and --stale-s must be positive")
+    if not 0 <= args.catch_up_fraction <= 1:
+        build_parser().error("--catch-up-fraction must be within [0, 1]")
     args.name = args.name or args.law
     runtime = ProcessRuntime(KIND, args)
     try:
         period_s = 1.0 / args.rate_hz
-        limits = dataclasses.replace(CommandLimits.for_robot(args.max_speed_mps),
+        limits = dataclasses.replace(CommandLimits.for_robot(args.max_speed_mps,
+                                                             catch_up_fraction=args.catch_up_fraction),
                                      max_accel_mps2=min(args.max_accel_mps2, JACKAL_LIMITS.max_accel_mps2),
                                      max_yaw_accel_radps2=min(args.max_yaw_accel_radps2,
                                                               JACKAL_LIMITS.max_yaw_accel_radps2))
