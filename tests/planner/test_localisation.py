@@ -88,6 +88,31 @@ def test_path_geometry_on_an_arc() -> None:
     assert off < 0.1 and 0 <= u < 1 and abs(path.sample(seg + u).x_m - nearest[0]) < 0.01
 
 
+def test_path_segments_are_the_hermite_curves_of_the_keyframes() -> None:
+    """Each driving segment starts and ends at its keyframes, with the taught headings as its
+    tangents (length = chord), as the Hermite basis h00·p0 + h10·m0 + h01·p1 + h11·m1 defines;
+    a repeated query gives the same sample."""
+    rng = np.random.default_rng(3)
+    poses = np.cumsum(np.column_stack([rng.uniform(0.05, 0.15, 12), rng.uniform(-0.03, 0.03, 12),
+                                       rng.uniform(-0.2, 0.2, 12)]), axis=0)
+    path = TaughtPath(poses, 0.01)
+    for i in range(len(poses) - 1):
+        p0, p1 = poses[i], poses[i + 1]
+        chord = math.hypot(*(p1[:2] - p0[:2]))
+        for u, pose in ((0.0, p0), (1.0 - 1e-12, p1)):
+            s = path.sample(i + u)
+            assert (s.x_m, s.y_m) == (pytest.approx(pose[0], abs=1e-9), pytest.approx(pose[1], abs=1e-9))
+            assert s.yaw_rad == pytest.approx(pose[2], abs=1e-6)
+        u = 0.3
+        h = (2 * u**3 - 3 * u**2 + 1, u**3 - 2 * u**2 + u, -2 * u**3 + 3 * u**2, u**3 - u**2)
+        m0 = chord * np.array([math.cos(p0[2]), math.sin(p0[2])])
+        m1 = chord * np.array([math.cos(p1[2]), math.sin(p1[2])])
+        expected = h[0] * p0[:2] + h[1] * m0 + h[2] * p1[:2] + h[3] * m1
+        s = path.sample(i + u)
+        assert (s.x_m, s.y_m) == (pytest.approx(expected[0]), pytest.approx(expected[1]))
+        assert path.sample(i + u) is path.sample(i + u)
+
+
 def turn_route() -> np.ndarray:
     straight = [(0.1 * i, 0.0, 0.0) for i in range(6)]
     turn = [(0.5, 0.0, math.radians(5 * k)) for k in range(1, 19)]  # 90° on the spot

@@ -18,9 +18,11 @@ from retrace.core.localisation.se2 import Pose, wrap
 #: A turn on the spot counts as done within this heading of its end (Dall'Osto et al.'s Jackal
 #: goal_theta_tolerance is of this order; reference §7.4).
 TURN_TOLERANCE_RAD = math.radians(1.0)
+#: Samples ``TaughtPath.sample`` keeps (by λ) before starting afresh.
+RECENT_SAMPLES = 64
 
 
-@dataclasses.dataclass(frozen=True)
+@dataclasses.dataclass(frozen=True, slots=True)
 class PathSample:
     """A point of the path: pose, signed curvature (1/m), whether it is a turn on the spot."""
 
@@ -55,6 +57,10 @@ class TaughtPath:
         self._pose_list = [tuple(map(float, p)) for p in poses]
         self._chord_list = [float(c) for c in self.chords]
         self._direction_list = [float(v) for v in self.directions]
+        self._turning_list = [bool(t) for t in self.turning]
+        self._yaw_span_list = [float(v) for v in self.yaw_spans]
+        self._coefficients = [self._hermite_coefficients(i) for i in range(self.count - 1)]
+        self._recent: dict[float, PathSample] = {}
         self.arc_lengths = np.array([0.0 if self.turning[i] else self._arc_length(i)
                                      for i in range(self.count - 1)])
         self.cumulative_m = np.concatenate([[0.0], np.cumsum(self.arc_lengths)])
@@ -68,22 +74,24 @@ class TaughtPath:
                 self.turn_run_end[i] = self.turn_run_end[i + 1]
 
     # ------------------------------------------------------------------ geometry
-    def _hermite(self, i: int, u: float) -> tuple[tuple[float, float], tuple[float, float], tuple[float, float]]:
-        """Position, first and second derivative (per unit u) of segment i's cubic Hermite curve."""
+    def _hermite_coefficients(self, i: int) -> tuple[float, ...]:
+        """Segment i's cubic Hermite curve as power-basis coefficients in u, x then y:
+        P(u) = c0 + c1·u + c2·u² + c3·u³ with c0 = p0, c1 = m0, c2 = 3(p1 − p0) − 2m0 − m1,
+        c3 = 2(p0 − p1) + m0 + m1; the end tangents m follow the taught headings."""
         x0, y0, t0 = self._pose_list[i]
         x1, y1, t1 = self._pose_list[i + 1]
         length = self._chord_list[i] * self._direction_list[i]
         mx0, my0 = length * math.cos(t0), length * math.sin(t0)
         mx1, my1 = length * math.cos(t1), length * math.sin(t1)
-        u2, u3 = u * u, u * u * u
-        h = (2 * u3 - 3 * u2 + 1, u3 - 2 * u2 + u, -2 * u3 + 3 * u2, u3 - u2)
-        d = (6 * u2 - 6 * u, 3 * u2 - 4 * u + 1, -6 * u2 + 6 * u, 3 * u2 - 2 * u)
-        dd = (12 * u - 6, 6 * u - 4, -12 * u + 6, 6 * u - 2)
+        return (x0, mx0, 3 * (x1 - x0) - 2 * mx0 - mx1, 2 * (x0 - x1) + mx0 + mx1,
+                y0, my0, 3 * (y1 - y0) - 2 * my0 - my1, 2 * (y0 - y1) + my0 + my1)
 
-        def combine(w: tuple[float, float, float, float]) -> tuple[float, float]:
-            return (w[0] * x0 + w[1] * mx0 + w[2] * x1 + w[3] * mx1, w[0] * y0 + w[1] * my0 + w[2] * y1 + w[3] * my1)
-
-        return combine(h), combine(d), combine(dd)
+    def _hermite(self, i: int, u: float) -> tuple[tuple[float, float], tuple[float, float], tuple[float, float]]:
+        """Position, first and second derivative (per unit u) of segment i's cubic Hermite curve."""
+        ax0, ax1, ax2, ax3, ay0, ay1, ay2, ay3 = self._coefficients[i]
+        return ((ax0 + u * (ax1 + u * (ax2 + u * ax3)), ay0 + u * (ay1 + u * (ay2 + u * ay3))),
+                (ax1 + u * (2 * ax2 + 3 * u * ax3), ay1 + u * (2 * ay2 + 3 * u * ay3)),
+                (2 * ax2 + 6 * u * ax3, 2 * ay2 + 6 * u * ay3))
 
     def _arc_length(self, i: int) -> float:
         us = np.linspace(0.0, 1.0, 17)
@@ -92,20 +100,32 @@ class TaughtPath:
 
     def split(self, lam: float) -> tuple[int, float]:
         """λ → (segment, u) with λ clamped to [0, N−1]."""
-        lam = min(max(lam, 0.0), self.count - 1.0)
-        i = min(math.floor(lam), self.count - 2)
+        last = self.count - 1.0
+        lam = 0.0 if lam < 0.0 else (last if lam > last else lam)
+        i = int(lam)
+        if i > self.count - 2:
+            i = self.count - 2
         return i, lam - i
 
     def sample(self, lam: float) -> PathSample:
-        """Pose, curvature and kind of the path at λ."""
+        """Pose, curvature and kind of the path at λ (the reference asks for the same λ again
+        each odometry step: recent samples are kept)."""
+        hit = self._recent.get(lam)
+        if hit is None:
+            if len(self._recent) >= RECENT_SAMPLES:
+                self._recent.clear()
+            hit = self._recent[lam] = self._sample(lam)
+        return hit
+
+    def _sample(self, lam: float) -> PathSample:
         i, u = self.split(lam)
-        if self.turning[i]:
+        if self._turning_list[i]:
             (x0, y0, t0), (x1, y1, _) = self._pose_list[i], self._pose_list[i + 1]
-            yaw = wrap(t0 + u * float(self.yaw_spans[i]))
+            yaw = wrap(t0 + u * self._yaw_span_list[i])
             return PathSample(x0 + u * (x1 - x0), y0 + u * (y1 - y0), yaw, 0.0, True, 1.0, i, u)
         r, d1, d2 = self._hermite(i, u)
         speed = math.hypot(*d1)
-        direction = float(self.directions[i])
+        direction = self._direction_list[i]
         if speed < 1e-9:
             yaw = self._pose_list[i][2]
             curvature = 0.0

@@ -475,7 +475,9 @@ def _table_notes(rows: Sequence[tuple[str, Mapping[str, Any]]]) -> list[str]:
         f"  (i) cross-track: mean |d| to the dense taught polyline (point-to-segment, monotone window "
         f"−{c['window_back_m']}/+{c['window_forward_m']} m), time-averaged; mean over runs.",
         "  max dist. (i): the largest |d| of any run.",
-        "  (ii) reference distance: mean |(e_x, e_y)| to the time-indexed reference point (— without a reference).",
+        "  (ii) reference distance: mean |(e_x, e_y)| to the time-indexed reference point (— without a reference);",
+        "       r(t) is the reference the run's own planner published, for the baseline too (metrics.md §1 would",
+        "       take the SMC run's; against it the baseline, about 1 m behind its pace, reads ~1 m); MAE x, y, θ too.",
         "  (iii) keyframe distance: mean |p_K − p_q| after Hungarian assignment (±20 % window, 30° gate).",
         f"Success: goal ≤ {s['goal_radius_m']} m and ≤ {math.degrees(s['goal_heading_rad']):.0f}°, max |d| ≤ "
         f"{s['max_cross_track_m']} m, duration ≤ {s['duration_factor']}× nominal, no intervention/collision/fault; "
