@@ -67,6 +67,13 @@ class CommandLimits:
         """|vx| bound of the commands: the commanded maximum plus the catch-up headroom."""
         return min(self.max_speed_mps * (1.0 + self.catch_up_fraction), self.robot_max_speed_mps)
 
+    def updated(self, changes: dict[str, float]) -> CommandLimits:
+        """A validated copy with ``changes`` applied, the commanded maximum never above the robot's."""
+        new = dataclasses.replace(self, **changes)
+        new = dataclasses.replace(new, max_speed_mps=min(new.max_speed_mps, new.robot_max_speed_mps))
+        new.validate()
+        return new
+
     def validate(self) -> None:
         """Raise ValueError unless every limit is positive and finite and the headroom in [0, 1]."""
         for name, value in dataclasses.asdict(self).items():

@@ -121,12 +121,7 @@ class Controller:
             changes = dict(params)
             limit_changes = parse_gains({name: changes.pop(name) for name in LIMIT_GAINS if name in changes})
             values = parse_gains(changes)
-            limits = None
-            if limit_changes:
-                if "max_speed_mps" in limit_changes:
-                    limit_changes["max_speed_mps"] = min(limit_changes["max_speed_mps"], JACKAL_LIMITS.max_speed_mps)
-                limits = dataclasses.replace(self.law.limits, **limit_changes)
-                limits.validate()
+            limits = self.law.limits.updated(limit_changes) if limit_changes else None
             with self.lock:
                 if values:
                     self.law.set_gains(values)
