@@ -48,24 +48,65 @@ class WallClock:
                 return
 
 
+#: The furthest a bus clock runs ahead of its newest ``sim/clock`` stamp between two messages.
+MAX_EXTRAPOLATION_NS = 50_000_000
+
+
+class SimTime:
+    """"Now" between ``sim/clock`` messages: the newest stamp, run on at the clock's real-time
+    factor for the wall time since it arrived, at most one clock period (and MAX_EXTRAPOLATION_NS)
+    ahead, and never backwards. Without it every stamp a process takes falls on the clock's
+    10 ms grid: odometry due every 20 ms was stamped 10 or 30 ms apart one time in five, a
+    6 mm error in the time-indexed reference at 0.6 m/s. Pure: the caller passes the wall times.
+    """
+
+    def __init__(self) -> None:
+        self.stamp_ns = 0  # newest clock stamp (0: no clock yet)
+        self._received_s = 0.0
+        self._rate = 0.0
+        self._period_ns = 0
+        self._returned_ns = 0
+
+    def on_clock(self, stamp_ns: int, rate: float, received_s: float) -> bool:
+        """Take a clock message that arrived at wall time ``received_s``; False if it is not newer."""
+        if stamp_ns <= self.stamp_ns:  # a clock never runs backwards
+            return False
+        if self.stamp_ns:
+            self._period_ns = min(stamp_ns - self.stamp_ns, MAX_EXTRAPOLATION_NS)
+        self.stamp_ns, self._received_s = stamp_ns, received_s
+        self._rate = rate if rate > 0 and rate == rate else 0.0  # 0 (as fast as possible) or NaN: no run-on
+        return True
+
+    def now_ns(self, at_s: float) -> int:
+        """The sim time at wall time ``at_s``."""
+        ahead_ns = 0
+        if self.stamp_ns and self._rate and self._period_ns:
+            ahead_ns = min(max(0, int((at_s - self._received_s) * self._rate * 1e9)), self._period_ns)
+        self._returned_ns = max(self.stamp_ns + ahead_ns, self._returned_ns)
+        return self._returned_ns
+
+
 class BusClock:
-    """Time from ``sim/clock`` messages; ``now_ns`` is the newest clock stamp (0 before any)."""
+    """Time from ``sim/clock`` messages (0 before any), run on between them by :class:`SimTime`."""
 
     def __init__(self, bus: Bus) -> None:
-        self._now_ns = 0
+        self._time = SimTime()
         self._cond = threading.Condition()
         bus.subscribe(keys.SIM_CLOCK, messages.Clock, self._on_clock)
 
+    @property
+    def _now_ns(self) -> int:
+        return self._time.stamp_ns
+
     def _on_clock(self, message: messages.Clock) -> None:
         with self._cond:
-            if message.stamp_ns > self._now_ns:  # a clock never runs backwards
-                self._now_ns = message.stamp_ns
+            if self._time.on_clock(message.stamp_ns, message.rate, time.monotonic()):
                 self._cond.notify_all()
 
     def now_ns(self) -> int:
-        """The newest sim time seen, in ns."""
+        """Sim time now, in ns."""
         with self._cond:
-            return self._now_ns
+            return self._time.now_ns(time.monotonic())
 
     def wait_until(self, stamp_ns: int, stop: threading.Event, poll_s: float = 0.05) -> bool:
         """Block until sim time reaches ``stamp_ns``; False if ``stop`` was set first."""

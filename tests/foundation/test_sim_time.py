@@ -1,0 +1,49 @@
+"""Sim time between ``sim/clock`` messages: run on at the clock's rate, bounded, never backwards."""
+
+from __future__ import annotations
+
+from retrace.runtime.clock import MAX_EXTRAPOLATION_NS, SimTime
+
+MS = 1_000_000
+
+
+def _clock(rate: float = 2.0) -> SimTime:
+    """A clock that has seen two messages 10 ms of sim time apart, the second at wall time 100 s."""
+    clock = SimTime()
+    clock.on_clock(1_000 * MS, rate, 99.995)
+    clock.on_clock(1_010 * MS, rate, 100.0)
+    return clock
+
+
+def test_no_clock_yet_is_zero() -> None:
+    assert SimTime().now_ns(5.0) == 0
+
+
+def test_time_runs_on_between_messages_at_the_clock_rate() -> None:
+    clock = _clock(rate=2.0)
+    assert clock.now_ns(100.0) == 1_010 * MS
+    # 2 ms of wall time at 2x real time: 4 ms of sim time, not the message's grid
+    assert abs(clock.now_ns(100.002) - 1_014 * MS) < 0.01 * MS
+
+
+def test_it_runs_on_at_most_one_clock_period_so_a_stopped_simulation_stops_time() -> None:
+    clock = _clock(rate=2.0)
+    assert abs(clock.now_ns(100.004) - 1_018 * MS) < 0.01 * MS
+    assert clock.now_ns(130.0) == 1_020 * MS  # the simulator paused: time waits at one period ahead
+
+
+def test_a_late_message_never_sends_time_backwards() -> None:
+    clock = _clock(rate=2.0)
+    ahead = clock.now_ns(100.005)  # 1.020 s: one period ahead
+    assert clock.on_clock(1_015 * MS, 2.0, 100.006)  # newer than the last message, older than "now"
+    assert clock.now_ns(100.006) == ahead
+    assert not clock.on_clock(1_005 * MS, 2.0, 100.007)  # older than the last message: ignored
+    assert clock.now_ns(100.010) >= ahead
+
+
+def test_an_as_fast_as_possible_clock_and_a_seek_are_not_run_on() -> None:
+    clock = _clock(rate=0.0)  # --rate 0: no wall-time relation to extrapolate with
+    assert clock.now_ns(101.0) == 1_010 * MS
+    clock = _clock(rate=1.0)
+    clock.on_clock(60_000 * MS, 1.0, 100.0)  # a replay seek one minute ahead
+    assert clock.now_ns(200.0) == 60_000 * MS + MAX_EXTRAPOLATION_NS
