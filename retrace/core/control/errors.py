@@ -36,6 +36,23 @@ class TrackingReference:
     alpha_radps2: float = 0.0
     stop: bool = False
 
+    def advanced(self, dt_s: float) -> TrackingReference:
+        """This sample moved ``dt_s`` along its own motion (negative: back): an arc at its speed and
+        yaw rate, the velocities ramped by their derivatives. It brings a reference stamped a few
+        milliseconds off to the stamp of the odometry it is compared with; a stop stays put."""
+        if dt_s == 0.0 or self.stop:
+            return self
+        v, w = self.vx_mps, self.omega_radps
+        dyaw = w * dt_s
+        # chord of the arc: length v·dt·sinc(dyaw/2), at the mean heading (exact for constant v, ω)
+        half = 0.5 * dyaw
+        chord = v * dt_s * (math.sin(half) / half if abs(half) > 1e-9 else 1.0)
+        heading = self.yaw_rad + half
+        return dataclasses.replace(
+            self, x_m=self.x_m + chord * math.cos(heading), y_m=self.y_m + chord * math.sin(heading),
+            yaw_rad=wrap_angle(self.yaw_rad + dyaw), vx_mps=v + self.ax_mps2 * dt_s,
+            omega_radps=w + self.alpha_radps2 * dt_s)
+
 
 @dataclasses.dataclass(frozen=True)
 class BodyErrors:

@@ -1,6 +1,10 @@
 """Runs one control law on ``odom`` and ``planner/reference`` and publishes ``cmd_vel/<name>`` at a
 fixed rate on the process clock, whether it is the active controller or a hot standby.
 
+Each tick compares the latest odometry with the latest reference brought to the odometry's stamp
+(:func:`reference_at_odometry`), so the one-hop lag of the planner's answer is not mistaken for a
+tracking error.
+
 Safety: a zero command (with a logged, counted reason) when odometry or the reference is missing,
 older than ``--stale-s`` by its stamp against the clock, invalid, or asks to stop. Bumpless
 transfer: while it is not the controller whose commands reach ``cmd_vel``, it restarts its law
@@ -63,6 +67,14 @@ def reference_from(ref: messages.Reference) -> TrackingReference:
     """The controller's view of the desired trajectory from a planner reference."""
     return TrackingReference(ref.x_m, ref.y_m, ref.yaw_rad, ref.vx_mps, ref.omega_radps,
                              ref.ax_mps2, ref.alpha_radps2, ref.stop)
+
+
+def reference_at_odometry(ref: messages.Reference, odom: messages.WheelOdometry) -> TrackingReference:
+    """The reference brought to the odometry's stamp. The planner answers each odometry message with
+    the reference for its stamp, one hop later, so a tick usually holds odometry one message newer
+    than the reference: compared as they are, the robot would look ahead of its reference by
+    v·20 ms (12 mm at 0.6 m/s), a lag it then chases."""
+    return reference_from(ref).advanced((odom.stamp_ns - ref.stamp_ns) * 1e-9)
 
 
 class Controller:
@@ -156,7 +168,10 @@ class Controller:
             problem = self._problem(now_ns)
             if problem is None:
                 assert self.odom is not None and self.reference is not None
-                command = self.law.step(state_from(self.odom), reference_from(self.reference), self.period_s)
+                if self.odom.stamp_ns != self.reference.stamp_ns:
+                    self.runtime.counters.add("reference_advanced")
+                command = self.law.step(state_from(self.odom), reference_at_odometry(self.reference, self.odom),
+                                        self.period_s)
                 problem = self.law.last_problem or None
             else:
                 self.law.reset(ZERO)
