@@ -5,6 +5,7 @@ stamps. Fixed-rate loops tick on this clock, so the whole pipeline runs faster t
 
 from __future__ import annotations
 
+import logging
 import threading
 import time
 from collections.abc import Iterator
@@ -48,6 +49,9 @@ class WallClock:
                 return
 
 
+log = logging.getLogger("retrace.clock")
+#: Wall seconds without a ``sim/clock`` message after which a waiting loop logs that it waits.
+SILENT_CLOCK_S = 2.0
 #: The furthest a bus clock runs ahead of its newest ``sim/clock`` stamp between two messages.
 MAX_EXTRAPOLATION_NS = 50_000_000
 
@@ -87,11 +91,15 @@ class SimTime:
 
 
 class BusClock:
-    """Time from ``sim/clock`` messages (0 before any), run on between them by :class:`SimTime`."""
+    """Time from ``sim/clock`` messages (0 before any), run on between them by :class:`SimTime`.
+    A wait that sees no clock message for SILENT_CLOCK_S of wall time says so in the log once
+    (and again when the clock is back): a loop on sim time otherwise stalls without a word."""
 
     def __init__(self, bus: Bus) -> None:
         self._time = SimTime()
         self._cond = threading.Condition()
+        self._last_message_s = time.monotonic()
+        self._silent_since_s: float | None = None
         bus.subscribe(keys.SIM_CLOCK, messages.Clock, self._on_clock)
 
     @property
@@ -100,8 +108,25 @@ class BusClock:
 
     def _on_clock(self, message: messages.Clock) -> None:
         with self._cond:
-            if self._time.on_clock(message.stamp_ns, message.rate, time.monotonic()):
+            now_s = time.monotonic()
+            self._last_message_s = now_s
+            if self._silent_since_s is not None:
+                log.info("sim/clock is back at %.3f s after %.1f s of silence", message.stamp_ns / 1e9,
+                         now_s - self._silent_since_s)
+                self._silent_since_s = None
+            if self._time.on_clock(message.stamp_ns, message.rate, now_s):
                 self._cond.notify_all()
+
+    def _note_silence(self, waiting_for_ns: int) -> None:
+        now_s = time.monotonic()
+        if self._silent_since_s is None and now_s - self._last_message_s > SILENT_CLOCK_S:
+            self._silent_since_s = self._last_message_s
+            if not self._time.stamp_ns:
+                log.info("waiting for the first sim/clock message")
+                return
+            log.warning("no sim/clock message for %.1f s (clock at %.3f s, waiting for %.3f s): is the "
+                        "simulator or replay paused or gone?", now_s - self._last_message_s,
+                        self._time.stamp_ns / 1e9, waiting_for_ns / 1e9)
 
     def now_ns(self) -> int:
         """Sim time now, in ns."""
@@ -115,6 +140,7 @@ class BusClock:
                 if stop.is_set():
                     return False
                 self._cond.wait(poll_s)
+                self._note_silence(stamp_ns)
             return True
 
     def ticks(self, period_s: float, stop: threading.Event) -> Iterator[int]:

@@ -2,7 +2,17 @@
 
 from __future__ import annotations
 
-from retrace.runtime.clock import MAX_EXTRAPOLATION_NS, SimTime
+import logging
+import threading
+import time
+
+import pytest
+
+from retrace import messages
+from retrace.bus import keys
+from retrace.runtime import clock as clock_module
+from retrace.runtime.clock import MAX_EXTRAPOLATION_NS, BusClock, SimTime
+from tests.conftest import wait_for
 
 MS = 1_000_000
 
@@ -47,3 +57,24 @@ def test_an_as_fast_as_possible_clock_and_a_seek_are_not_run_on() -> None:
     clock = _clock(rate=1.0)
     clock.on_clock(60_000 * MS, 1.0, 100.0)  # a replay seek one minute ahead
     assert clock.now_ns(200.0) == 60_000 * MS + MAX_EXTRAPOLATION_NS
+
+
+def test_a_bus_clock_runs_on_between_real_clock_messages_and_says_when_they_stop(
+        bus, monkeypatch: pytest.MonkeyPatch, caplog: pytest.LogCaptureFixture) -> None:
+    monkeypatch.setattr(clock_module, "SILENT_CLOCK_S", 0.3)
+    clock = BusClock(bus)
+    pub = bus.publisher(keys.SIM_CLOCK, messages.Clock)
+    assert wait_for(lambda: (pub.put(messages.Clock(pub.next_seq(), 1_000 * MS, "", rate=1.0)),
+                             clock.now_ns() > 0)[1], 10.0)
+    pub.put(messages.Clock(pub.next_seq(), 1_010 * MS, "", rate=1.0))
+    assert wait_for(lambda: clock.now_ns() >= 1_010 * MS, 10.0)
+    time.sleep(0.005)
+    assert 1_010 * MS < clock.now_ns() <= 1_020 * MS  # between messages, at the clock's rate
+    stop = threading.Event()
+    threading.Timer(1.0, stop.set).start()
+    with caplog.at_level(logging.INFO, logger="retrace.clock"):
+        assert not clock.wait_until(2_000 * MS, stop)  # the simulator went quiet
+        pub.put(messages.Clock(pub.next_seq(), 1_020 * MS, "", rate=1.0))
+        assert wait_for(lambda: "sim/clock is back" in caplog.text, 10.0)
+    assert "no sim/clock message for" in caplog.text
+    assert caplog.text.count("no sim/clock message for") == 1
