@@ -91,9 +91,16 @@ class ProcessRuntime:
         if threading.current_thread() is not threading.main_thread():
             return
 
-        def on_signal(signum: int, _frame: FrameType | None) -> None:
+        def stop(signum: int) -> None:
             self.log.info("%s received: stopping", signal.Signals(signum).name)
             self.stop_event.set()
+
+        def on_signal(signum: int, _frame: FrameType | None) -> None:
+            # The handler runs on the main thread between two bytecodes, possibly inside
+            # stop_event.wait() with the event's lock (not reentrant) held: Event.set() here
+            # would wait for that lock for ever (a simulator hung on SIGTERM that way). A thread
+            # takes the lock once the main thread has let go of it.
+            threading.Thread(target=stop, args=(signum,), name="signal-stop", daemon=True).start()
 
         signal.signal(signal.SIGINT, on_signal)
         signal.signal(signal.SIGTERM, on_signal)
