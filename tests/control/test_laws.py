@@ -162,3 +162,28 @@ def test_smc_catches_up_with_a_reference_cruising_at_the_commanded_maximum(catch
         assert lag_m < 0.02 and top > 0.36
     else:
         assert lag_m > 0.28
+
+
+@pytest.mark.parametrize("heading_in_turns", [True, False])
+def test_a_robot_standing_aside_a_turn_on_the_spot_still_turns_to_its_heading(heading_in_turns: bool) -> None:
+    """The state an eval repeat on wet grass stalled in: the reference held at the end of a turn on
+    the spot, the robot 9.2 cm to its side and 12.6° short. The control point's error from the
+    offset cancels the one from the heading, and without decision 5 the SMC settles there."""
+    law = SmcLaw(CommandLimits.for_robot(0.35), SmcParams(turn_in_place_heading=heading_in_turns))
+    yaw_ref = math.radians(-150.0)
+    ref = TrackingReference(0.0, 0.0, yaw_ref, 0.0, 0.0)
+    yaw = yaw_ref + math.radians(12.6)
+    c, s = math.cos(yaw), math.sin(yaw)
+    x, y = -(0.024 * c - 0.092 * s), -(0.024 * s + 0.092 * c)  # 2.4 cm behind, 9.2 cm to the right
+    vx = w = 0.0
+    dt = 0.02
+    for _ in range(1000):  # 20 s; first-order velocity loops of 0.1 s
+        command = law.step(TrackingState(x, y, yaw, vx, w), ref, dt)
+        vx += (command.vx_mps - vx) * dt / 0.1
+        w += (command.omega_radps - w) * dt / 0.1
+        x, y, yaw = x + vx * math.cos(yaw) * dt, y + vx * math.sin(yaw) * dt, yaw + w * dt
+    heading_error_deg = abs(math.degrees(yaw - yaw_ref))
+    if heading_in_turns:
+        assert heading_error_deg < 0.5
+    else:
+        assert heading_error_deg > 5.0

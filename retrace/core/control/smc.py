@@ -40,7 +40,15 @@ prints the table (converged = final error < 3 cm):
    sat(s_i/τ_i) is augmented by σ_i = ∫ k_i^I·s_i/τ_i dt, clamped to |σ_i| ≤ 1 (anti-windup): a
    standard remedy (Slotine & Li, *Applied Nonlinear Control*, §7.2, integral action). Without
    item 1 it destabilises (53 % above); with it, the worst final error drops from 2.4 to 1.8 cm.
-   ``ki1 = ki2 = 0``, ``control_point_m = 0`` and ``printed_bound_sign=True`` give the printed law.
+5. **Turns on the spot regulate the heading** (``turn_in_place_heading``). With the control point
+   d ahead, a robot standing still has a family of equilibria: a sideways offset ε2 of the
+   robot cancels the control point's error from a heading error (ε2 + d·sin ε3 ≈ 0), and the
+   SMC stops turning. On wet grass the skid pushes the robot sideways during a turn on the spot
+   and it settled 9 cm aside and 12.6° short, for ever (the planner then lost the images). While
+   the reference stands or turns in place (v_d = 0), ε2 is taken out of the reference: a lateral
+   offset cannot be removed without driving, and the next straight removes it.
+   ``ki1 = ki2 = 0``, ``control_point_m = 0``, ``printed_bound_sign=True`` and
+   ``turn_in_place_heading=False`` give the printed law.
 """
 
 from __future__ import annotations
@@ -76,6 +84,7 @@ class SmcParams:
     ki1: float = 2.0  # decision 4, 1/s
     ki2: float = 1.0
     printed_bound_sign: bool = False  # decision 3
+    turn_in_place_heading: bool = True  # decision 5
 
     #: Names that ``retrace control set`` may change (c1…c6 included) and their valid ranges.
     TUNABLE = ("x0_m", "x0_min_m", "x0_max_m", "lambda1", "lambda2", "k1", "k2", "tau1", "tau2",
@@ -199,6 +208,13 @@ def phi_bounds(
     return bound1, bound2
 
 
+def _without_lateral_offset(state: TrackingState, ref: TrackingReference) -> TrackingReference:
+    """The reference moved along the robot's lateral axis onto it (decision 5): ε2 = 0."""
+    c, s = math.cos(state.yaw_rad), math.sin(state.yaw_rad)
+    e2 = -s * (ref.x_m - state.x_m) + c * (ref.y_m - state.y_m)
+    return dataclasses.replace(ref, x_m=ref.x_m + s * e2, y_m=ref.y_m - c * e2)
+
+
 def _ahead(x_m: float, y_m: float, yaw_rad: float, d_m: float) -> tuple[float, float]:
     return x_m + d_m * math.cos(yaw_rad), y_m + d_m * math.sin(yaw_rad)
 
@@ -207,6 +223,8 @@ def smc_step(
     state: TrackingState, ref: TrackingReference, p: SmcParams, memory: SmcMemory, dt_s: float
 ) -> tuple[SmcOutput, SmcMemory]:
     """One control step: eqs. (4)–(13) at the control point; the next memory (decision 4)."""
+    if p.turn_in_place_heading and ref.vx_mps == 0.0 and not ref.stop:
+        ref = _without_lateral_offset(state, ref)  # decision 5
     d = p.control_point_m
     if d:
         state = TrackingState(*_ahead(state.x_m, state.y_m, state.yaw_rad, d), state.yaw_rad, state.vx_mps,
