@@ -111,8 +111,11 @@ class BusClock:
             now_s = time.monotonic()
             self._last_message_s = now_s
             if self._silent_since_s is not None:
-                log.info("sim/clock is back at %.3f s after %.1f s of silence", message.stamp_ns / 1e9,
-                         now_s - self._silent_since_s)
+                if self._time.stamp_ns:
+                    log.info("sim/clock is back at %.3f s after %.1f s of silence", message.stamp_ns / 1e9,
+                             now_s - self._silent_since_s)
+                else:
+                    log.info("sim/clock started at %.3f s", message.stamp_ns / 1e9)
                 self._silent_since_s = None
             if self._time.on_clock(message.stamp_ns, message.rate, now_s):
                 self._cond.notify_all()
