@@ -102,10 +102,6 @@ class BusClock:
         self._silent_since_s: float | None = None
         bus.subscribe(keys.SIM_CLOCK, messages.Clock, self._on_clock)
 
-    @property
-    def _now_ns(self) -> int:
-        return self._time.stamp_ns
-
     def _on_clock(self, message: messages.Clock) -> None:
         with self._cond:
             now_s = time.monotonic()
@@ -139,7 +135,7 @@ class BusClock:
     def wait_until(self, stamp_ns: int, stop: threading.Event, poll_s: float = 0.05) -> bool:
         """Block until sim time reaches ``stamp_ns``; False if ``stop`` was set first."""
         with self._cond:
-            while self._now_ns < stamp_ns:
+            while self._time.stamp_ns < stamp_ns:  # message stamps, not the run-on
                 if stop.is_set():
                     return False
                 self._cond.wait(poll_s)
