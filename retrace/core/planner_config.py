@@ -45,6 +45,9 @@ class PlannerConfig:
     heading_gain: float = 0.1
     heading_innovation: bool = True  # use image offset minus the offset odometry predicts
     heading_gate_deg: float = 6.5  # a heading innovation beyond this is a false match (0: no gate)
+    # Each frame is compared with where odometry had the robot when the frame was taken (its stamp),
+    # not with the newest odometry: a frame that reaches the planner late is judged for its own time
+    image_pose_at_capture: bool = True
     correction_min_correlation: float = 0.2  # no corrections from a frame whose best ρ is below
     gain_rate_hz: float = 0.0  # 0: gains per frame (paper); > 0: per frame at this rate, scaled by frame interval
     search_neighbours: int = 3  # K_s: match 2·K_s + 3 keyframes around the next goal
@@ -110,7 +113,7 @@ class PlannerConfig:
     def paper(cls) -> PlannerConfig:
         """Table 1 exactly, with the public code's heading correction (raw offsets, no gate)."""
         return cls(heading_gain=0.01, heading_innovation=False, heading_gate_deg=0.0,
-                   correction_min_correlation=0.0)
+                   correction_min_correlation=0.0, image_pose_at_capture=False)
 
     def image_keys(self) -> dict[str, Any]:
         """The parameters that must be the same in teach and repeat (images comparable)."""

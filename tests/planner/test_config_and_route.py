@@ -36,8 +36,9 @@ def test_defaults_are_table_1_but_the_corrections() -> None:
     assert (paper.path_gain, paper.heading_gain, paper.heading_innovation, paper.heading_gate_deg) == (
         0.01, 0.01, False, 0.0)
     assert (c.correction_min_correlation, paper.correction_min_correlation) == (c.lost_correlation, 0.0)
+    assert (c.image_pose_at_capture, paper.image_pose_at_capture) == (True, False)
     assert dataclasses.replace(paper, heading_gain=0.1, heading_innovation=True, heading_gate_deg=6.5,
-                               correction_min_correlation=c.lost_correlation) == c
+                               correction_min_correlation=c.lost_correlation, image_pose_at_capture=True) == c
 
 
 def test_paper_flag_starts_from_table_1() -> None:

@@ -9,6 +9,7 @@ import pytest
 
 from retrace.core.localisation import LOST, REPEATING, RepeatLocaliser, TaughtPath, corrections
 from retrace.core.localisation.keyframes import keyframe_due
+from retrace.core.localisation.odometry_history import OdometryHistory
 from retrace.core.localisation.reference import ReferenceState, advance_reference
 from retrace.core.planner_config import PlannerConfig
 from retrace.core.vision import offset_to_rad, patch_normalise, prepare_reference
@@ -364,3 +365,57 @@ def test_a_turn_that_reverses_is_two_turns_for_the_reference() -> None:
     flip = int(np.flatnonzero(omegas > 0)[0])
     assert omegas[:flip].min() == pytest.approx(-cfg.turn_rate_radps, abs=1e-6)  # the turn reaches its rate
     assert abs(omegas[flip - 1]) < 0.1 and omegas[flip] < 0.1  # and slows to ~0 where it reverses
+
+
+def test_a_late_frame_is_judged_where_the_robot_was_when_it_was_taken() -> None:
+    """A frame that reaches the planner after three newer odometry messages (the robot turning
+    0.24 rad meanwhile) corrects exactly as it would have on time; judged against the newest
+    odometry, its heading innovation takes the turn made since for an error."""
+    frame_ns = 4 * STEP_NS
+    odometry = [(3 * STEP_NS, (0.045, 0.0, 0.0)), (frame_ns, (0.05, 0.0, 0.0)), (5 * STEP_NS, (0.055, 0.0, 0.08)),
+                (6 * STEP_NS, (0.06, 0.0, 0.16)), (7 * STEP_NS, (0.065, 0.0, 0.24))]
+
+    def correction(late: bool, at_capture: bool) -> tuple[float, float, RepeatLocaliser]:
+        loc, images = make_localiser(global_localisation=False, heading_gate_deg=0.0,
+                                     image_pose_at_capture=at_capture)
+        loc.on_odometry(STEP_NS, (0.0, 0.0, 0.0))
+        loc.on_image(STEP_NS + 1, images[0])  # repeating from keyframe 0
+        frame = np.roll(images[0], -3, axis=1)
+        result = None
+        for stamp_ns, pose in odometry:
+            if not late and stamp_ns > frame_ns and result is None:
+                result = loc.on_image(frame_ns, frame)
+            loc.on_odometry(stamp_ns, pose)
+        if late:
+            result = loc.on_image(frame_ns, frame)
+        assert result is not None
+        return result.heading_correction_rad, result.along_path_correction_m, loc
+
+    on_time = correction(late=False, at_capture=True)
+    late = correction(late=True, at_capture=True)
+    assert on_time[0] != 0.0
+    assert late[:2] == pytest.approx(on_time[:2], abs=1e-12)
+    assert late[2].capture_lag_s == pytest.approx(3 * STEP_NS * 1e-9)  # the newest odometry was 60 ms newer
+    late_newest = correction(late=True, at_capture=False)  # the public code's pairing
+    gain = PlannerConfig().heading_gain
+    assert late_newest[0] - on_time[0] == pytest.approx(gain * 0.24, rel=0.05)  # the 0.24 rad turned since
+
+
+def test_odometry_at_a_stamp_is_interpolated_and_clamped() -> None:
+    history = OdometryHistory(length=3)
+    assert history.pose_at(0) is None
+    history.append(STEP_NS, (0.0, 0.0, 3.1), tag=4)
+    history.append(2 * STEP_NS, (0.02, -0.04, -3.1), tag=5)  # across ±π
+    assert not history.append(2 * STEP_NS, (9.0, 9.0, 0.0))  # not newer: not kept
+    at = history.pose_at(STEP_NS + STEP_NS // 4)
+    assert at is not None and at.found == "interpolated" and at.tag == 5
+    assert at.pose[:2] == pytest.approx((0.005, -0.01))
+    assert at.pose[2] == pytest.approx(3.1 + 0.25 * (2 * math.pi - 6.2))  # the short way round
+    newest = history.pose_at(3 * STEP_NS)  # newer than all: the newest, not extrapolated
+    assert newest is not None and (newest.pose, newest.found) == ((0.02, -0.04, -3.1), "newest")
+    exact = history.pose_at(STEP_NS)
+    assert exact is not None and exact.pose == pytest.approx((0.0, 0.0, 3.1)) and exact.found == "interpolated"
+    history.append(3 * STEP_NS, (0.03, 0.0, 0.0))
+    history.append(4 * STEP_NS, (0.04, 0.0, 0.0))  # the first message falls out
+    oldest = history.pose_at(STEP_NS)
+    assert oldest is not None and (oldest.pose, oldest.found) == ((0.02, -0.04, -3.1), "oldest") and len(history) == 3

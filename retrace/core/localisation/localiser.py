@@ -9,6 +9,10 @@ odometry, votes for the matched keyframe; when that vote is confident and disagr
 belief by more than a keyframe, progress is pulled towards it (relocalisation). Global
 localisation against all keyframes picks the start (reference §7.2). ``lost`` when images stop
 matching, the camera stops, or the robot is too far from the path.
+A frame is judged where odometry had the robot at the frame's stamp (interpolated from the last
+odometry messages), not at the newest odometry: a camera's latency, or a frame that crosses a
+network behind the odometry, would otherwise count the robot's turn since the frame was taken as
+heading error (the public code uses the newest pose; ``image_pose_at_capture=False``).
 """
 
 from __future__ import annotations
@@ -20,6 +24,7 @@ import math
 import numpy as np
 
 from retrace.core.localisation import corrections
+from retrace.core.localisation.odometry_history import OdometryHistory
 from retrace.core.localisation.path import TaughtPath
 from retrace.core.localisation.reference import ReferenceSample, ReferenceState, advance_reference, hold_sample
 from retrace.core.localisation.se2 import Pose, compose, inverse
@@ -74,6 +79,8 @@ class RepeatLocaliser:
         self.reference = ReferenceState(0.0)
         self.odom: Pose | None = None
         self.odom_stamp_ns: int | None = None
+        self.odom_history = OdometryHistory()  # with the segment then: where a late frame was taken
+        self.capture_lag_s = 0.0  # newest odometry stamp minus the last corrected frame's stamp
         self.image_stamp_ns: int | None = None
         self.good_match_stamp_ns: int | None = None
         self.good_streak = 0  # consecutive frames whose best correlation reached lost_correlation
@@ -131,6 +138,18 @@ class RepeatLocaliser:
             self._held = self._to_odom(hold_sample(self.path, self.reference.sigma))
         return self._held
 
+    def _at_capture(self, stamp_ns: int) -> tuple[int, float, Pose]:
+        """Segment, u and taught-frame pose of the robot when the frame stamped ``stamp_ns`` was taken."""
+        if not self.config.image_pose_at_capture:
+            return self.segment, self.u, self._taught_pose()
+        at = self.odom_history.pose_at(stamp_ns)
+        assert at is not None  # a frame is corrected only after odometry
+        if at.found == "oldest":
+            self.rejected["image_older_than_odometry_kept"] += 1
+        taught = compose(inverse(self.transform), at.pose)
+        segment, u, _ = self.path.locate(taught, at.tag)
+        return segment, u, taught
+
     def _match(self, image: np.ndarray, indices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         bank = self.bank.subset(indices)
         return best_offsets(bank, prepare_query(image, bank))
@@ -152,6 +171,7 @@ class RepeatLocaliser:
                 self.rejected["odometry_jump"] += 1
                 return None
         self.odom, self.odom_stamp_ns = pose, stamp_ns
+        self.odom_history.append(stamp_ns, pose, self.segment)
         if self.state != REPEATING:
             return self._stop_sample()
         self._relocate()
@@ -257,10 +277,9 @@ class RepeatLocaliser:
                                 tuple(int(v) for v in offsets[lo:hi]), tuple(float(v) for v in rhos[lo:hi]),
                                 self.belief_keyframe, self.progress_lambda)
 
-    def _sequence_scores(self, indices: np.ndarray, rhos: np.ndarray) -> np.ndarray:
+    def _sequence_scores(self, indices: np.ndarray, rhos: np.ndarray, lam: float) -> np.ndarray:
         """Each candidate keyframe's correlation averaged over the last frames, each frame's
-        correlations shifted by the odometry progress made since it was taken."""
-        lam = self.progress_lambda
+        correlations shifted by the odometry progress (λ when taken) made since it was taken."""
         self.history.append((lam, indices.astype(np.float64), rhos))
         total = np.zeros(len(indices))
         count = np.zeros(len(indices))
@@ -274,7 +293,12 @@ class RepeatLocaliser:
     def _correct(self, stamp_ns: int, image: np.ndarray) -> CorrectionResult:
         cfg = self.config
         self._relocate()
-        n = min(self.segment + 1, self.count - 1)
+        # Everything below is judged at the frame's own time: a frame that arrives late was taken
+        # where odometry had the robot at its stamp (the correction, a change of A, applies now).
+        segment, u, taught = self._at_capture(stamp_ns)
+        self.capture_lag_s = max(0.0, (self.odom_stamp_ns - stamp_ns) * 1e-9) if self.odom_stamp_ns else 0.0
+        lam = segment + min(max(u, 0.0), 1.0)
+        n = min(segment + 1, self.count - 1)
         lo = max(0, n - cfg.search_neighbours - 1)
         hi = min(self.count - 1, n + cfg.search_neighbours + 1)
         indices = np.arange(lo, hi + 1)
@@ -287,13 +311,13 @@ class RepeatLocaliser:
                 self._held = None
                 self.reference = ReferenceState(self.progress_lambda, 0.0, self.odom_stamp_ns)
                 self._enter(REPEATING, f"images match again (correlation {best:.3f})")
-        scores = self._sequence_scores(indices, rhos)
+        scores = self._sequence_scores(indices, rhos, lam)
         # The vote is taken over keyframes within ±K_s of the belief, so it has no bias ahead.
-        centre = round(self.progress_lambda)
+        centre = round(lam)
         eligible = np.where(np.abs(indices - centre) <= cfg.search_neighbours, scores, -np.inf)
         matched = int(indices[int(np.argmax(eligible))])
         rc = d_c = pull = 0.0
-        turning = bool(self.path.turning[self.segment])
+        turning = bool(self.path.turning[segment])
         if best < cfg.correction_min_correlation:
             self.rejected["correction_weak_match"] += 1
         elif self.state == REPEATING and not turning:
@@ -307,9 +331,9 @@ class RepeatLocaliser:
             delta_next = offset_to_rad(offsets[k_next], fov, width)
             if cfg.heading_innovation:
                 delta_prev, delta_next = corrections.heading_innovations(
-                    delta_prev, delta_next, self._taught_pose()[2], float(self.path.poses[n - 1, 2]),
+                    delta_prev, delta_next, taught[2], float(self.path.poses[n - 1, 2]),
                     float(self.path.poses[n, 2]))
-            delta = corrections.heading_correction(delta_prev, delta_next, rhos[k_prev], rhos[k_next], self.u,
+            delta = corrections.heading_correction(delta_prev, delta_next, rhos[k_prev], rhos[k_next], u,
                                                    1.0, cfg.correlation_threshold, turning)  # Δθ (rad)
             if delta != 0.0:
                 if corrections.consistent_heading(delta, self.recent_headings, cfg.heading_gate_deg):
@@ -318,11 +342,11 @@ class RepeatLocaliser:
                     self.rejected["heading_outside_gate"] += 1
                 self.recent_headings.append(delta)
             pos = corrections.along_path_position(n, self.count, cfg.search_neighbours, by_index,
-                                                  self.u, cfg.correlation_threshold)
-            spacing = float(self.path.chords[self.segment])
+                                                  u, cfg.correlation_threshold)
+            spacing = float(self.path.chords[segment])
             d_c = corrections.along_path_correction(pos, spacing, cfg.path_gain * rate)
             # Relocalisation: the sequence vote pulls progress towards it when it leads the belief.
-            belief = self.progress_lambda
+            belief = lam
             k_belief = int(np.clip(round(belief), lo, hi)) - lo
             lead = scores[matched - lo] - scores[k_belief]
             if (len(self.history) == self.history.maxlen and lead >= cfg.relocalisation_margin

@@ -131,6 +131,7 @@ def main(argv: list[str] | None = None) -> int:
         if result is not None:
             corr_pub.put(_correction_message(corr_pub.next_seq(), result))
             runtime.info["matched_keyframe"] = str(result.matched_keyframe)
+            runtime.info["image_lag_ms"] = f"{localiser.capture_lag_s * 1e3:.0f}"  # newest odometry − frame stamp
         publish_changes()
 
     runtime.state = localiser.state

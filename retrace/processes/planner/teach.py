@@ -1,9 +1,10 @@
 """``retrace teach ROUTE``: save a keyframe (image + zeroed odometry pose) every τ_s metres or τ_θ
 degrees while the robot is driven (teleop, any velocity source, or a scripted simulator drive).
 
-Subscribes ``odom`` and ``camera/image`` (latest only); publishes ``planner/state`` ("teaching",
-keyframe index and count) after each keyframe. Stop with SIGINT/SIGTERM: every keyframe saved
-so far is already on disk (see :mod:`retrace.route.format`).
+Subscribes ``odom`` and ``camera/image`` (latest only); a keyframe's pose is the odometry at its
+image's stamp (interpolated), so a camera's latency does not shift the keyframes along the route.
+Publishes ``planner/state`` ("teaching", keyframe index and count) after each keyframe. Stop
+with SIGINT/SIGTERM: every keyframe saved so far is already on disk (see :mod:`retrace.route.format`).
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ import threading
 from retrace import messages
 from retrace.bus import keys
 from retrace.core.localisation.keyframes import keyframe_due, zeroed
+from retrace.core.localisation.odometry_history import OdometryHistory
 from retrace.core.planner_config import ConfigError, add_config_arguments, config_from_args
 from retrace.processes.planner.frames import FrameError, decode_frame
 from retrace.route.format import RouteError, RouteWriter
@@ -50,14 +52,12 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     state_pub = runtime.bus.publisher(keys.PLANNER_STATE, messages.PlannerState)
     lock = threading.Lock()
-    latest_odom: list[messages.WheelOdometry] = []
+    odometry = OdometryHistory()  # each keyframe gets the pose at its image's stamp
 
     def on_odom(odom: messages.WheelOdometry) -> None:
         with lock:
-            if latest_odom and odom.stamp_ns <= latest_odom[0].stamp_ns:
+            if not odometry.append(odom.stamp_ns, (odom.x_m, odom.y_m, odom.yaw_rad)):
                 runtime.counters.add("odometry_out_of_order")
-                return
-            latest_odom[:] = [odom]
 
     def publish_state(state: str, reason: str = "") -> None:
         state_pub.put(messages.PlannerState(state_pub.next_seq(), runtime.now_ns(), "", state, str(args.route),
@@ -80,8 +80,8 @@ def main(argv: list[str] | None = None) -> int:
                 continue
             last_image_stamp = image.stamp_ns
             with lock:
-                odom = latest_odom[0] if latest_odom else None
-            if odom is None:
+                at = odometry.pose_at(image.stamp_ns)
+            if at is None:
                 continue
             try:
                 frame = decode_frame(image)
@@ -94,7 +94,7 @@ def main(argv: list[str] | None = None) -> int:
                 log.warning("camera frame %dx%d differs from the route's %dx%d: rejected",
                             image.width, image.height, *size)
                 continue
-            pose = (odom.x_m, odom.y_m, odom.yaw_rad)
+            pose = at.pose
             if zero is None:
                 zero = pose
             taught = zeroed(zero, pose)
