@@ -30,6 +30,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--start-offset-deg", type=float, default=0.0, help="heading start offset of the repeat")
     parser.add_argument("--camera-rate-hz", type=float, default=10.0,
                         help="camera frames per second of sim time (default 10; K_p, K_θ act per frame)")
+    parser.add_argument("--camera-latency-ms", type=float, default=0.0,
+                        help="the simulated camera's capture-to-publish delay, ms (default 0)")
     parser.add_argument("--paper-planner", action="store_true",
                         help="repeat with Table 1's planner exactly (K_θ = 0.01, raw image offsets, no gate)")
     parser.add_argument("--run-dir", default=None, help="where to write (default runs/demo-<time>)")
@@ -50,6 +52,7 @@ def main(argv: list[str] | None = None) -> int:
     opts = DemoOptions(terrain=args.terrain, speed_mps=args.speed, controller=args.controller, rate=args.rate,
                        seed=args.seed, route=args.route, run_dir=run_dir, start_offset_m=args.start_offset_m,
                        start_offset_deg=args.start_offset_deg, camera_rate_hz=args.camera_rate_hz,
+                       camera_latency_ms=args.camera_latency_ms,
                        planner_args=("--paper",) if args.paper_planner else ())
     t0 = time.monotonic()
 

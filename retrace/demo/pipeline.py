@@ -47,6 +47,7 @@ class DemoOptions:
     planner_args: tuple[str, ...] = ()
     teach_args: tuple[str, ...] = ()
     camera_rate_hz: float = 10.0
+    camera_latency_ms: float = 0.0
     timeout_factor: float = 2.5
     record_images: bool = True
 
@@ -148,7 +149,7 @@ def _common_sim(phase: Phase, opts: DemoOptions, seed: int, start: tuple[float, 
                 "--pty-link", str(link), "--start-pose", ",".join(f"{v:.6f}" for v in start))
     phase.start("driver", "jackal-driver", "--port", str(link))
     phase.start("camera", "camera", "--source", "sim", "--appearance-seed", str(seed),
-                "--rate-hz", str(opts.camera_rate_hz))
+                "--rate-hz", str(opts.camera_rate_hz), "--latency-ms", str(opts.camera_latency_ms))
 
 
 ProgressFn = Callable[[str], None]

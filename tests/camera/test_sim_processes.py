@@ -104,3 +104,25 @@ def test_real_driver_drives_the_simulated_robot_over_the_pty(processes, bus, tmp
     assert wait_for(lambda: abs(collector.get("truth")[-1].omega_radps) < 0.01, 20)
     turned = collector.get("truth")[-1]
     assert 0.6 < turned.yaw_rad - moved.yaw_rad < 1.8  # CCW positive
+
+
+def test_a_simulated_camera_latency_delays_frames_but_keeps_their_pose_stamps(processes, bus) -> None:
+    """--latency-ms 100: each frame still carries the stamp of the pose it shows, and reaches the bus
+    about 100 ms of sim time after it (the planner meets frames as a real camera gives them)."""
+    clock: list[int] = []
+    seen: list[tuple[int, int]] = []  # (image stamp, newest clock stamp when it arrived)
+    truth = Collector()
+    bus.subscribe(keys.SIM_CLOCK, messages.Clock, lambda c: clock.append(c.stamp_ns))
+    bus.subscribe(keys.SIM_GROUND_TRUTH, messages.GroundTruth, truth.callback("truth"))
+    bus.subscribe(keys.CAMERA_IMAGE, messages.Image, lambda img: seen.append((img.stamp_ns, clock[-1] if clock else 0)))
+    sim = processes.start("sim", "--direct", "--rate", "2", "--seed", "4", "--terrain", "indoor")
+    cam = processes.start("camera", "--source", "sim", "--sim-time", "--rate-hz", "10", "--latency-ms", "100")
+    assert wait_for(lambda: len(seen) >= 25, 40), processes.log_of(sim) + processes.log_of(cam)
+    frames = seen[3:]
+    lags_ms = sorted((rx - stamp) / 1e6 for stamp, rx in frames)
+    assert 90 <= lags_ms[len(lags_ms) // 2] <= 140, lags_ms
+    truth_stamps = {t.stamp_ns for t in truth.get("truth")}
+    assert sum(stamp in truth_stamps for stamp, _ in frames) >= len(frames) - 2
+    stamps = [stamp for stamp, _ in frames]
+    periods_s = np.diff(stamps) / 1e9
+    assert stamps == sorted(stamps) and 0.08 <= float(np.median(periods_s)) <= 0.12  # still 10 Hz

@@ -69,6 +69,10 @@ class CaptureSource:
         self.capture = cv2.VideoCapture(target)
         if not self.capture.isOpened():
             raise OSError(f"cannot open video source {target!r}")
+        if isinstance(target, int):
+            # A device filling its buffer queue faster than we read would hand out frames several
+            # periods old; one buffer keeps the newest (backends without the property ignore it).
+            self.capture.set(cv2.CAP_PROP_BUFFERSIZE, 1)
 
     def grab(self, now_ns: int) -> tuple[np.ndarray, int] | None:
         """The next decoded frame (a video rewinds at its end if ``loop``)."""
