@@ -43,10 +43,6 @@ class OdometryHistory:
         self._entries.append((stamp_ns, pose, tag))
         return True
 
-    def clear(self) -> None:
-        """Forget every pose (a new odometry frame, e.g. after a relatch)."""
-        self._entries.clear()
-
     def pose_at(self, stamp_ns: int) -> PoseAt | None:
         """The pose at ``stamp_ns``: linear between the messages around it (yaw the short way),
         clamped to the newest or oldest outside them; None when nothing is kept."""
