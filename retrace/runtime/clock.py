@@ -78,7 +78,7 @@ class SimTime:
         if self.stamp_ns:
             self._period_ns = min(stamp_ns - self.stamp_ns, MAX_EXTRAPOLATION_NS)
         self.stamp_ns, self._received_s = stamp_ns, received_s
-        self._rate = rate if rate > 0 and rate == rate else 0.0  # 0 (as fast as possible) or NaN: no run-on
+        self._rate = rate if rate > 0 else 0.0  # 0 (as fast as possible) or NaN: no run-on
         return True
 
     def now_ns(self, at_s: float) -> int:

@@ -79,7 +79,7 @@ def main(argv: list[str] | None = None) -> int:
     if not 0.0 <= args.latency_ms <= MAX_LATENCY_MS:
         raise SystemExit(f"retrace camera: --latency-ms must be within 0 … {MAX_LATENCY_MS:.0f}")
     try:
-        parse_source(args.source)
+        kind, _ = parse_source(args.source)
     except ValueError as exc:
         raise SystemExit(f"retrace camera: {exc}") from None
     runtime = ProcessRuntime("camera", args)
@@ -92,7 +92,7 @@ def main(argv: list[str] | None = None) -> int:
     runtime.info.update({"source": args.source, "size": f"{args.width}x{args.height}", "encoding": args.encoding})
     image_pub = runtime.bus.publisher(keys.CAMERA_IMAGE, messages.Image)
     latency_ns = round(args.latency_ms * 1e6)
-    simulated = parse_source(args.source)[0] == "sim"
+    simulated = kind == "sim"
     held: FrameDelay[bytes] | None = FrameDelay(latency_ns) if simulated and latency_ns else None
     frame_period_ns = round(1e9 / args.rate_hz)
     # Held frames go out on a finer tick than the frame rate, so the latency is kept to 10 ms.
