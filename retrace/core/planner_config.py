@@ -63,6 +63,10 @@ class PlannerConfig:
     creep_speed_mps: float = 0.03
     lookahead_m: float = 0.15
     lookahead_rad: float = 0.3
+    # How far the reference may be behind the robot on driving segments (m). Held at the robot
+    # (0), it is pushed forward by every forward jump of the robot's believed position (image
+    # corrections, odometry noise) and never back, so it runs ahead of the robot on average
+    reference_trail_m: float = 0.03
     max_omega_radps: float = 2.0
     # Start, end, lost
     global_localisation: bool = True
@@ -98,6 +102,7 @@ class PlannerConfig:
              "turn rate and accelerations must be > 0"),
             (0 < self.creep_speed_mps <= self.speed_mps, "creep_speed_mps must be in (0, speed_mps]"),
             (self.lookahead_m > 0 and self.lookahead_rad > 0, "lookaheads must be > 0"),
+            (0 <= self.reference_trail_m <= 1.0, "reference_trail_m must be in [0, 1]"),
             (self.camera_timeout_s > 0 and self.lost_after_s > 0, "timeouts must be > 0"),
         ]
         for ok, why in checks:

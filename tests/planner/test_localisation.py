@@ -169,6 +169,43 @@ def test_reference_curvature_gives_omega() -> None:
     assert all(abs(s.alpha_radps2) < 1.0 for _, s in out)
 
 
+def test_retreat_goes_back_along_driving_segments_and_stops_at_turns() -> None:
+    path = TaughtPath(turn_route(), PlannerConfig().turning_distance_m)  # 0.1 m keyframes, a turn at 5…23
+    assert path.retreat(3.5, 0.2) == pytest.approx(1.5)  # across two keyframes
+    assert path.retreat(0.3, 0.2) == 0.0  # not before the start
+    assert path.retreat(10.0, 0.2) == 10.0  # in the turn on the spot: not at all
+    assert path.turning[22] and not path.turning[23]  # the turn ends at keyframe 23
+    assert path.retreat(26.5, 0.1) == pytest.approx(25.5)
+    assert path.retreat(26.5, 1.0) == 23.0  # and is not entered from the straight after it
+    assert path.retreat(23.0, 0.2) == 23.0
+    assert path.retreat(2.0, 0.0) == 2.0
+
+
+def test_a_belief_that_jitters_does_not_push_the_reference_ahead_of_the_robot() -> None:
+    """A robot that tracks its reference exactly while its believed position jitters by ±1 cm (image
+    corrections): with the reference held at the robot it runs ahead by more than a step's travel
+    on average; with the trail it is as often behind as ahead."""
+    path = TaughtPath(np.array([(0.1 * i, 0.0, 0.0) for i in range(400)]), 0.05)
+    rng = np.random.default_rng(3)
+    jitter = rng.uniform(-0.1, 0.1, 1500)  # keyframes of 0.1 m: ±1 cm
+
+    def mean_lead_m(cfg: PlannerConfig) -> tuple[float, float]:
+        state, leads = ReferenceState(0.0, 0.0, 0), []
+        for k in range(1, len(jitter)):
+            robot = state.sigma + state.speed_mps * STEP_NS * 1e-9 / 0.1 + jitter[k]
+            state, _ = advance_reference(path, state, k * STEP_NS, robot, cfg)
+            if k > 100:  # cruising
+                leads.append((state.sigma - robot) * 0.1)
+        return float(np.mean(leads)), float(np.min(leads))
+
+    trail = PlannerConfig(speed_mps=0.35)
+    held = trail.replace(reference_trail_m=0.0)
+    lead, lowest = mean_lead_m(trail)
+    assert abs(lead) < 0.001 and lowest >= -trail.reference_trail_m - 1e-9
+    lead_held, lowest_held = mean_lead_m(held)
+    assert lead_held > 0.005 and lowest_held >= 0.0
+
+
 # ----------------------------------------------------------------------- state machine
 def textured_route(n: int = 20) -> tuple[np.ndarray, np.ndarray, list[np.ndarray]]:
     rng = np.random.default_rng(9)

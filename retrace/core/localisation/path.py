@@ -184,6 +184,20 @@ class TaughtPath:
                     return lam
         return lam
 
+    def retreat(self, lam: float, metres: float) -> float:
+        """λ after moving ``metres`` back along driving segments; never back into a turn on the spot."""
+        i, u = self.split(lam)
+        if self.turning[i] or metres <= 0.0:
+            return i + u
+        while True:
+            length = max(float(self.arc_lengths[i]), 1e-9)
+            if metres <= u * length:
+                return i + u - metres / length
+            metres -= u * length
+            if i == 0 or self.turning[i - 1]:
+                return float(i)
+            i, u = i - 1, 1.0
+
     # ------------------------------------------------------------------ localisation
     def segment_progress(self, i: int, pose: Pose) -> float:
         """u of a pose on segment i: projection on the chord, or yaw fraction for a turn."""

@@ -3,9 +3,15 @@
 The reference point σ (a path parameter λ) advances at the commanded speed, slows with a
 constant deceleration to stand still at turns on the spot and at the end of the route, turns
 on the spot at up to ``turn_rate_radps`` with v = 0 (ω ramped by ``turn_accel_radps2``), and
-is kept between the robot's along-path position and a lookahead ahead of it. ω = κ·v on
-driving segments; a = Δv/Δt; α = dκ/ds·v² + κ·a with dκ/ds a central difference over the
+is kept between ``reference_trail_m`` behind the robot's along-path position (none in a turn on
+the spot) and a lookahead ahead of it. ω = κ·v on driving segments; a = Δv/Δt;
+α = dκ/ds·v² + κ·a with dκ/ds a central difference over the
 path (smoothed over ±``CURVATURE_STEP_M``).
+
+The trail keeps the reference unbiased. Held at the robot, it took every forward jump of the
+robot's believed position (image corrections, odometry noise) and none of the backward ones, so
+it ran ahead of the robot by 1.0 cm (median) at 0.6 m/s in simulation, which reading (ii) of the
+tracking error counts.
 """
 
 from __future__ import annotations
@@ -85,7 +91,8 @@ def advance_reference(
 ) -> tuple[ReferenceState, ReferenceSample]:
     """Move the reference to ``stamp_ns`` and sample it; deterministic in the stamps."""
     dt = 0.0 if state.stamp_ns is None else min(max((stamp_ns - state.stamp_ns) * 1e-9, 0.0), MAX_STEP_S)
-    sigma = max(state.sigma, robot_lambda)
+    floor = path.retreat(robot_lambda, config.reference_trail_m)  # the reference may trail the robot this far
+    sigma = max(state.sigma, floor)
     i, _ = path.split(sigma)
     end = path.count - 1.0
     turn_rate = 0.0
@@ -119,7 +126,7 @@ def advance_reference(
         speed = min(allowed, state.speed_mps + config.accel_mps2 * dt)
         sigma = path.advance(sigma, speed * dt, 0.0, stop_at_turns=True)
     limit = path.advance(robot_lambda, config.lookahead_m, config.lookahead_rad, stop_at_turns=False)
-    sigma = min(max(sigma, robot_lambda), max(limit, robot_lambda))
+    sigma = min(max(sigma, floor), max(limit, robot_lambda))
     s = path.sample(sigma)
     previous_omega = (math.copysign(state.turn_rate_radps, path.yaw_spans[i]) if state.turn_rate_radps
                       else path.sample(state.sigma).curvature_1pm * state.speed_mps)
