@@ -1,17 +1,20 @@
 """``retrace eval``: the paper's evaluation as a sweep — SMC and baseline × 0.35 and 0.6 m/s ×
 indoor and wet grass × seeds, and the planner sensitivity analysis — through the full process
 pipeline; prints one table, writes one summary figure (OUT/eval.png), a Figure-4 per run and a
-JSON of everything.
+JSON of everything. ``--compare ARGS`` runs an A/B instead: each seed's route repeated with the
+defaults and with the planner arguments ARGS, reported as paired differences.
 """
 
 from __future__ import annotations
 
 import argparse
+import shlex
 import sys
 import time
 from pathlib import Path
 
-from retrace.demo.sweep import cases_of, paper_cases, run_sweep, write_results
+from retrace.core.metrics.comparison import format_comparison
+from retrace.demo.sweep import COMPARE_B, cases_of, compare_cases, comparison_of, paper_cases, run_sweep, write_results
 from retrace.runtime.process import exit_on_sigterm
 
 
@@ -24,6 +27,12 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--no-sensitivity", action="store_true", help="skip the sensitivity analysis")
     parser.add_argument("--out", default=None, help="output folder (default runs/eval-<time>)")
     parser.add_argument("--json", default=None, metavar="PATH", help="JSON path (default OUT/eval.json)")
+    compare = parser.add_argument_group("A/B of a planner change (instead of the paper's sweep)")
+    compare.add_argument("--compare", default=None, metavar="ARGS",
+                         help="planner arguments of B, e.g. '--set heading_gain=0.05'; A is the defaults")
+    compare.add_argument("--controller", default="smc", choices=("smc", "baseline"), help="default smc")
+    compare.add_argument("--terrain", default="indoor", choices=("indoor", "wet-grass"), help="default indoor")
+    compare.add_argument("--speed", type=float, default=0.35, help="commanded speed, m/s (default 0.35)")
     parser.add_argument("--reevaluate", default=None, metavar="OUT",
                         help="run nothing: evaluate the recordings of the sweep in OUT again (after a "
                              "metrics change); rewrites OUT/eval.json and OUT/eval.png")
@@ -47,11 +56,24 @@ def main(argv: list[str] | None = None) -> int:
             print(f"retrace eval: {out / 'eval.json'} is not a sweep's results: {exc}", file=sys.stderr)
             return 1
         progress(f"{len(cases)} runs of {out}, evaluated again")
+    elif args.compare is not None:
+        try:
+            cases = compare_cases(args.seeds, args.controller, args.terrain, args.speed,
+                                  tuple(shlex.split(args.compare)))
+        except ValueError as exc:
+            print(f"retrace eval: {exc}", file=sys.stderr)
+            return 2
+        progress(f"A/B over seeds {' '.join(map(str, args.seeds))}: {len(cases)} runs into {out}")
     else:
         cases = paper_cases(args.seeds, sensitivity=not args.no_sensitivity)
         progress(f"{len(cases)} runs into {out}")
     results = run_sweep(cases, out, args.rate, args.route, progress, reevaluate=bool(args.reevaluate))
     print(results["table"])
+    comparison = comparison_of(results["runs"])
+    if comparison is not None:
+        b_args = next((" ".join(c.planner_args) for c in cases if c.group == COMPARE_B), "")
+        print("\n" + format_comparison(comparison, "defaults", b_args))
+        results["comparison"] = comparison
     json_path = Path(args.json) if args.json else out / "eval.json"
     write_results(json_path, results)
     if results.get("figure"):

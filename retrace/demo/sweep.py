@@ -2,17 +2,22 @@
 terrain × seed, plus the planner sensitivity analysis (Section V: K_p, K_θ = 0.005, K_s = 2,
 τs = 0.2 m, τθ = 10°), each run through the full process pipeline of the demo. A route is
 taught once per (terrain, seed, teach parameters) and repeated by every case that shares it.
+``retrace eval --compare ARGS`` instead repeats each seed's route with the defaults (A) and with
+the planner arguments ARGS (B), and reports the paired differences (core/metrics/comparison.py).
 """
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import json
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from retrace.core.metrics.comparison import PairedDifference, compare_runs
 from retrace.core.metrics.report import RunReport, aggregate, format_table, to_jsonable
+from retrace.core.planner_config import add_config_arguments, config_from_args
 from retrace.demo.evaluation import evaluate_demo
 from retrace.demo.figures import sweep_figure
 from retrace.demo.pipeline import DemoOptions, repeat, teach
@@ -61,6 +66,48 @@ def paper_cases(seeds: list[int], sensitivity: bool = True) -> list[EvalCase]:
         cases += [EvalCase(f"sensitivity {name}", "smc", 0.35, "indoor", s, p, te)
                   for name, p, te in SENSITIVITY for s in seeds]
     return cases
+
+
+#: Groups of the two settings of ``retrace eval --compare``.
+COMPARE_A, COMPARE_B = "A", "B"
+
+
+def compare_cases(seeds: list[int], controller: str, terrain: str, speed_mps: float,
+                  planner_args: tuple[str, ...]) -> list[EvalCase]:
+    """Per seed: the defaults (A), then ``planner_args`` (B), on one teach of that seed."""
+    if not planner_args:
+        raise ValueError("--compare needs planner arguments for B, e.g. '--set heading_gain=0.05'")
+    check_planner_args(planner_args)
+    return [case for s in seeds for case in (EvalCase(COMPARE_A, controller, speed_mps, terrain, s),
+                                             EvalCase(COMPARE_B, controller, speed_mps, terrain, s, planner_args))]
+
+
+def check_planner_args(planner_args: tuple[str, ...]) -> None:
+    """Raise ValueError (ConfigError) now if the planner would refuse ``planner_args``, rather than
+    after the first teach: unknown options, unknown keys, bad values."""
+    parser = argparse.ArgumentParser(add_help=False, exit_on_error=False)
+    add_config_arguments(parser)
+    try:
+        args, rest = parser.parse_known_args(list(planner_args))
+    except argparse.ArgumentError as exc:
+        raise ValueError(f"planner arguments {' '.join(planner_args)!r}: {exc}") from None
+    if rest:
+        raise ValueError(f"not planner arguments: {' '.join(rest)}")
+    config_from_args(args)
+
+
+def comparison_of(runs: list[dict[str, Any]]) -> dict[str, PairedDifference] | None:
+    """The paired differences B − A of a ``--compare`` sweep's runs (None if it is not one)."""
+    if not runs:
+        return None
+    arms: dict[str, dict[int, dict[str, Any]]] = {COMPARE_A: {}, COMPARE_B: {}}
+    for run in runs:
+        group = run["case"]["group"]
+        if group not in arms:
+            return None
+        if "scalars" in run:
+            arms[group][int(run["case"]["seed"])] = run["scalars"]
+    return compare_runs(arms[COMPARE_A], arms[COMPARE_B])
 
 
 def cases_of(results_json: Path) -> list[EvalCase]:

@@ -71,3 +71,21 @@ def test_demo_short_route(tmp_path: Path) -> None:
     assert again.returncode == 0, again.stderr[-3000:]
     rerun = json.loads((sweep / "eval.json").read_text())["runs"][0]
     assert rerun["succeeded"] and rerun["scalars"]["cross_track_mean_m"] == pytest.approx(run["cross_track_mean_m"])
+
+    # `retrace eval --compare` pairs B with A seed by seed: the same recording as both A and B
+    # differs by exactly zero, and the table and the JSON say so.
+    ab = tmp_path / "ab"
+    shutil.copytree(sweep / "teach", ab / "teach")
+    cases = [EvalCase("A", "smc", 0.35, "indoor", 1),
+             EvalCase("B", "smc", 0.35, "indoor", 1, ("--set", "heading_gain=0.05"))]
+    for c in cases:
+        (ab / c.slug).mkdir()
+        shutil.copy(run_dir / "repeat.mcap", ab / c.slug / "repeat.mcap")
+    write_results(ab / "eval.json", {"runs": [{"case": dataclasses.asdict(c)} for c in cases]})
+    compared = subprocess.run([sys.executable, "-m", "retrace", "eval", "--reevaluate", str(ab)],
+                              capture_output=True, text=True, timeout=300, cwd=ROOT)
+    assert compared.returncode == 0, compared.stderr[-3000:]
+    assert "B: --set heading_gain=0.05" in compared.stdout
+    difference = json.loads((ab / "eval.json").read_text())["comparison"]["cross_track_mean_m"]
+    assert difference["count"] == 1 and difference["mean_difference"] == 0.0
+    assert difference["mean_a"] == pytest.approx(run["cross_track_mean_m"])
