@@ -17,10 +17,11 @@ from typing import Any
 
 from retrace.core.metrics.comparison import PairedDifference, compare_runs
 from retrace.core.metrics.report import RunReport, aggregate, format_table, to_jsonable
-from retrace.core.planner_config import add_config_arguments, config_from_args
+from retrace.core.planner_config import config_from_args
 from retrace.demo.evaluation import evaluate_demo
 from retrace.demo.figures import sweep_figure
 from retrace.demo.pipeline import DemoOptions, repeat, teach
+from retrace.processes.planner.repeat import build_parser as build_repeat_parser
 
 
 @dataclasses.dataclass(frozen=True)
@@ -83,12 +84,12 @@ def compare_cases(seeds: list[int], controller: str, terrain: str, speed_mps: fl
 
 
 def check_planner_args(planner_args: tuple[str, ...]) -> None:
-    """Raise ValueError (ConfigError) now if the planner would refuse ``planner_args``, rather than
-    after the first teach: unknown options, unknown keys, bad values."""
-    parser = argparse.ArgumentParser(add_help=False, exit_on_error=False)
-    add_config_arguments(parser)
+    """Raise ValueError (ConfigError) now if ``retrace repeat`` would refuse ``planner_args``,
+    rather than after the first teach: unknown options, unknown keys, bad values."""
+    parser = build_repeat_parser()
+    parser.exit_on_error = False
     try:
-        args, rest = parser.parse_known_args(list(planner_args))
+        args, rest = parser.parse_known_args(["route", *planner_args])
     except argparse.ArgumentError as exc:
         raise ValueError(f"planner arguments {' '.join(planner_args)!r}: {exc}") from None
     if rest:
