@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import statistics
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -44,10 +45,9 @@ def paired_difference(a: Sequence[float], b: Sequence[float]) -> PairedDifferenc
         nan = float("nan")
         return PairedDifference(0, nan, nan, nan, nan, 0)
     diffs = [y - x for x, y in pairs]
-    mean = sum(diffs) / n
-    se = math.sqrt(sum((d - mean) ** 2 for d in diffs) / (n - 1) / n) if n > 1 else float("nan")
-    return PairedDifference(n, sum(x for x, _ in pairs) / n, sum(y for _, y in pairs) / n, mean, se,
-                            sum(1 for x, y in pairs if y < x))
+    se = statistics.stdev(diffs) / math.sqrt(n) if n > 1 else float("nan")
+    return PairedDifference(n, statistics.fmean(x for x, _ in pairs), statistics.fmean(y for _, y in pairs),
+                            statistics.fmean(diffs), se, sum(1 for d in diffs if d < 0))
 
 
 def compare_runs(a: Mapping[int, Mapping[str, Any]], b: Mapping[int, Mapping[str, Any]]
