@@ -326,7 +326,8 @@ class Reference(Message):
 
 @dataclasses.dataclass(frozen=True)
 class Correction(Message):
-    """One frame's image corrections: heading and along-path, with the evidence behind them."""
+    """One frame's image corrections: heading, along-path and sideways (the offset filter's; 0
+    without it, and absent from older recordings), with the evidence behind them."""
 
     heading_correction_rad: float
     along_path_correction_m: float
@@ -334,6 +335,7 @@ class Correction(Message):
     keyframe_indices: tuple[int, ...]
     offsets_px: tuple[int, ...]
     correlations: tuple[float, ...]
+    lateral_correction_m: float = 0.0  # > 0: the belief moved left
 
     def check(self) -> None:
         n = len(self.keyframe_indices)

@@ -49,6 +49,16 @@ class PlannerConfig:
     # not with the newest odometry: a frame that reaches the planner late is judged for its own time
     image_pose_at_capture: bool = True
     correction_min_correlation: float = 0.2  # no corrections from a frame whose best ρ is below
+    # Offset filter (offset_filter.py): weigh each frame's innovation between a sideways offset and
+    # a heading error by how each has grown (the noise levels below), K_θ capping its heading gain
+    offset_filter: bool = False
+    scene_depth_m: float = 4.0  # effective depth of the scenery (1 / mean inverse depth; sim: 3.7–4.4)
+    image_noise_deg: float = 0.5  # one frame's innovation noise (1 px of 115 over 75° is 0.65°)
+    skid_m_per_rt_s: float = 0.015  # sideways drift odometry does not see, per √(s moving)
+    heading_drift_deg_per_rt_m: float = 0.3  # odometry heading drift per √(m driven)
+    turn_drift_per_rt_rad: float = 0.1  # odometry heading drift (rad) per √(rad turned)
+    initial_offset_m: float = 0.03  # sideways offset's error at the start (1σ)
+    initial_heading_deg: float = 3.0  # heading's error at the start (1σ)
     gain_rate_hz: float = 0.0  # 0: gains per frame (paper); > 0: per frame at this rate, scaled by frame interval
     search_neighbours: int = 3  # K_s: match 2·K_s + 3 keyframes around the next goal
     turning_ratio: float = 0.5  # segment is a turn on the spot if shorter than ratio · τ_s
@@ -96,6 +106,9 @@ class PlannerConfig:
             (self.search_neighbours >= 1, "search_neighbours must be ≥ 1"),
             (self.gain_rate_hz >= 0, "gain_rate_hz must be ≥ 0"),
             (self.heading_gate_deg >= 0, "heading_gate_deg must be ≥ 0 (0: no gate)"),
+            (self.scene_depth_m > 0 and self.image_noise_deg > 0, "scene_depth_m and image_noise_deg must be > 0"),
+            (min(self.skid_m_per_rt_s, self.heading_drift_deg_per_rt_m, self.turn_drift_per_rt_rad,
+                 self.initial_offset_m, self.initial_heading_deg) >= 0, "offset filter noise levels must be ≥ 0"),
             (self.sequence_frames >= 1 and self.recover_frames >= 1, "frame counts must be ≥ 1"),
             (0 < self.speed_mps <= 3.0, "speed_mps must be in (0, 3]"),
             (self.turn_rate_radps > 0 and self.accel_mps2 > 0 and self.turn_accel_radps2 > 0,

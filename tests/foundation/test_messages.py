@@ -23,7 +23,7 @@ def examples() -> list[m.Message]:
         m.ActiveController(1, 2, "", "smc", "request"),
         m.RobotStatus(1, 2, "", False, "velocity", 26.1, ("left_driver_fault",), True, False),
         m.Reference(1, 2, "odom", 1.0, 2.0, 0.1, 0.35, 0.0, 0.0, 0.0, 12, 0.4, False),
-        m.Correction(1, 2, "", 0.01, -0.02, 5, (4, 5, 6), (-3, 0, 2), (0.2, 0.5, 0.3)),
+        m.Correction(1, 2, "", 0.01, -0.02, 5, (4, 5, 6), (-3, 0, 2), (0.2, 0.5, 0.3), 0.004),
         m.PlannerState(1, 2, "", "repeating", "lab", "", 5, 100),
         m.Ping(1, 2, "", b"xx"),
         m.Pong(1, 2, "", 1, 2),
@@ -43,6 +43,12 @@ def test_round_trip(message: m.Message) -> None:
     assert m.decode(type(message), payload) == message
     assert m.decode_any(payload) == message
     assert m.peek_type(payload) == message.SCHEMA
+
+
+def test_a_correction_recorded_before_the_sideways_field_still_reads() -> None:
+    body = _body(m.Correction(1, 2, "", 0.01, -0.02, 5, (4, 5, 6), (-3, 0, 2), (0.2, 0.5, 0.3), 0.004))
+    del body["lateral_correction_m"]
+    assert m.decode(m.Correction, msgpack.packb(body)).lateral_correction_m == 0.0
 
 
 def _body(message: m.Message) -> dict:

@@ -57,6 +57,7 @@ class Repeat:
     final_state: str
     start_segment: int  # where global localisation put the robot
     start_keyframe_truth: int  # the keyframe nearest the true start
+    lateral_corrections: np.ndarray  # the offset filter's (0 without it)
 
 
 def _camera(world, pose) -> np.ndarray:
@@ -113,7 +114,7 @@ def repeat(taught: Taught, config: PlannerConfig, odom_scale: float = 1.1, later
     cumulative = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(path, axis=0).T))])
     command = (0.0, 0.0)
     ref = None
-    truth, cross, along, rcs, dcs = [], [], [], [], []
+    truth, cross, along, rcs, dcs, lats = [], [], [], [], [], []
     for k in range(1, int(duration_s / STEP_S)):
         robot.step(*command, STEP_S)
         stamp = round(k * STEP_S * 1e9)
@@ -125,6 +126,7 @@ def repeat(taught: Taught, config: PlannerConfig, odom_scale: float = 1.1, later
             if result is not None:
                 rcs.append(result.heading_correction_rad)
                 dcs.append(result.along_path_correction_m)
+                lats.append(result.lateral_correction_m)
         if k % ODOM_EVERY == 0:
             o = robot.odometry()
             ref = loc.on_odometry(stamp, (o.x_m, o.y_m, o.yaw_rad))
@@ -142,4 +144,4 @@ def repeat(taught: Taught, config: PlannerConfig, odom_scale: float = 1.1, later
             if loc.state == FINISHED:
                 break
     return Repeat(np.array(truth), np.array(cross), np.array(along), np.array(rcs), np.array(dcs), loc.state,
-                  start_segment, start_keyframe)
+                  start_segment, start_keyframe, np.array(lats))

@@ -37,6 +37,7 @@ def test_defaults_are_table_1_but_the_corrections() -> None:
         0.01, 0.01, False, 0.0)
     assert (c.correction_min_correlation, paper.correction_min_correlation) == (c.lost_correlation, 0.0)
     assert (c.image_pose_at_capture, paper.image_pose_at_capture) == (True, False)
+    assert not c.offset_filter and not paper.offset_filter  # opt-in: measured in README
     assert dataclasses.replace(paper, heading_gain=0.1, heading_innovation=True, heading_gate_deg=6.5,
                                correction_min_correlation=c.lost_correlation, image_pose_at_capture=True) == c
 
@@ -61,7 +62,7 @@ def test_toml_then_cli_overrides(tmp_path: Path) -> None:
 
 
 @pytest.mark.parametrize("item", ["nonsense=1", "search_neighbours=two", "speed_mps=-1", "patch_size_px=8",
-                                  "loop=maybe", "no_equals_sign"])
+                                  "loop=maybe", "no_equals_sign", "scene_depth_m=0", "skid_m_per_rt_s=-0.1"])
 def test_bad_overrides_are_clear_errors(item: str) -> None:
     parser = argparse.ArgumentParser()
     add_config_arguments(parser)

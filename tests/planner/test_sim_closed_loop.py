@@ -41,6 +41,19 @@ def test_repeat_converges_from_offset_with_corrupted_odometry(taught: Taught, od
     assert abs(run.along_error_m[-1]) < 0.5 * 0.1 * 9.0  # better than half the odometry scale error
 
 
+def test_the_offset_filter_moves_the_belief_towards_a_sideways_start_and_converges(taught: Taught) -> None:
+    """Started 0.3 m left of the path (and 10° left), the robot's belief starts on the path: the
+    filter must move it left first (a wrong sign drives away) and the robot must still converge."""
+    run = repeat(taught, PlannerConfig(offset_filter=True), odom_scale=1.1, lateral_m=0.3, yaw_deg=10.0)
+    n = len(run.cross_track_m)
+    print(f"\noffset filter: cross-track last quarter {run.cross_track_m[3 * n // 4:].mean():.3f} "
+          f"end {run.cross_track_m[-1]:.3f} m; Σ lateral corrections first 3 s "
+          f"{run.lateral_corrections[:90].sum():+.3f} m")
+    assert run.final_state == "finished"
+    assert run.lateral_corrections[:90].sum() > 0.02
+    assert run.cross_track_m[3 * n // 4:].mean() < 0.12 and run.cross_track_m[-1] < 0.1
+
+
 def test_repeat_started_mid_route_localises_globally_and_finishes(taught: Taught) -> None:
     start_sample = len(taught.truth) // 2  # half-way along the taught drive
     run = repeat(taught, PlannerConfig(), odom_scale=1.0, lateral_m=0.0, yaw_deg=0.0, duration_s=25.0,

@@ -13,6 +13,8 @@ A frame is judged where odometry had the robot at the frame's stamp (interpolate
 odometry messages), not at the newest odometry: a camera's latency, or a frame that crosses a
 network behind the odometry, would otherwise count the robot's turn since the frame was taken as
 heading error (the public code uses the newest pose; ``image_pose_at_capture=False``).
+With ``offset_filter`` the heading innovation is split between a heading and a sideways correction
+by offset_filter.py, instead of all of it going to heading through K_θ.
 """
 
 from __future__ import annotations
@@ -23,11 +25,11 @@ import math
 
 import numpy as np
 
-from retrace.core.localisation import corrections
+from retrace.core.localisation import corrections, offset_filter
 from retrace.core.localisation.odometry_history import OdometryHistory
 from retrace.core.localisation.path import TaughtPath
 from retrace.core.localisation.reference import ReferenceSample, ReferenceState, advance_reference, hold_sample
-from retrace.core.localisation.se2 import Pose, compose, inverse
+from retrace.core.localisation.se2 import Pose, compose, inverse, wrap
 from retrace.core.planner_config import PlannerConfig
 from retrace.core.vision.ncc import PreparedReference, best_offsets, offset_to_rad, prepare_query
 
@@ -49,6 +51,7 @@ class CorrectionResult:
     correlations: tuple[float, ...]
     belief_keyframe: int
     progress: float
+    lateral_correction_m: float = 0.0  # > 0: the belief moved left (offset filter)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -90,6 +93,11 @@ class RepeatLocaliser:
         self.recent_headings: collections.deque[float] = collections.deque(maxlen=config.sequence_frames)
         self.rejected: collections.Counter[str] = collections.Counter()
         self._held: ReferenceSample | None = None
+        self.offset_noise = offset_filter.OffsetNoise(
+            config.scene_depth_m, math.radians(config.image_noise_deg), config.skid_m_per_rt_s,
+            math.radians(config.heading_drift_deg_per_rt_m), config.turn_drift_per_rt_rad)
+        self.offset_covariance = self._initial_covariance()
+        self._filtered_at: tuple[int, Pose] | None = None  # stamp and odometry pose of the last frame
 
     # ------------------------------------------------------------------ helpers
     @property
@@ -149,6 +157,26 @@ class RepeatLocaliser:
         taught = compose(inverse(self.transform), at.pose)
         segment, u, _ = self.path.locate(taught, at.tag)
         return segment, u, taught
+
+    def _initial_covariance(self) -> offset_filter.OffsetCovariance:
+        return offset_filter.OffsetCovariance.initial(self.config.initial_offset_m,
+                                                      math.radians(self.config.initial_heading_deg))
+
+    def _restart_filter(self) -> None:
+        self.offset_covariance = self._initial_covariance()
+        self._filtered_at = None
+
+    def _predict_offset(self, stamp_ns: int, odom_pose: Pose) -> None:
+        """Grow the offset filter's covariance by the odometry motion since the last frame."""
+        if self._filtered_at is not None:
+            stamp0, (x0, y0, yaw0) = self._filtered_at
+            dt = max(0.0, (stamp_ns - stamp0) * 1e-9)
+            forward = (odom_pose[0] - x0) * math.cos(yaw0) + (odom_pose[1] - y0) * math.sin(yaw0)
+            turned = wrap(odom_pose[2] - yaw0)
+            self.offset_covariance = offset_filter.predict(
+                self.offset_covariance, forward, turned, offset_filter.moving_seconds(dt, forward, turned),
+                self.offset_noise)
+        self._filtered_at = (stamp_ns, odom_pose)
 
     def _match(self, image: np.ndarray, indices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         bank = self.bank.subset(indices)
@@ -270,6 +298,7 @@ class RepeatLocaliser:
         self.good_match_stamp_ns = stamp_ns
         self.history.clear()
         self.recent_headings.clear()
+        self._restart_filter()
         self._held = None
         self._enter(REPEATING, reason)
         lo, hi = max(0, start - 3), min(self.count, start + 4)
@@ -298,6 +327,8 @@ class RepeatLocaliser:
         segment, u, taught = self._at_capture(stamp_ns)
         self.capture_lag_s = max(0.0, (self.odom_stamp_ns - stamp_ns) * 1e-9) if self.odom_stamp_ns else 0.0
         lam = segment + min(max(u, 0.0), 1.0)
+        if cfg.offset_filter:
+            self._predict_offset(stamp_ns, compose(self.transform, taught))
         n = min(segment + 1, self.count - 1)
         lo = max(0, n - cfg.search_neighbours - 1)
         hi = min(self.count - 1, n + cfg.search_neighbours + 1)
@@ -310,13 +341,14 @@ class RepeatLocaliser:
             if self.state == LOST and self.good_streak >= cfg.recover_frames:
                 self._held = None
                 self.reference = ReferenceState(self.progress_lambda, 0.0, self.odom_stamp_ns)
+                self._restart_filter()
                 self._enter(REPEATING, f"images match again (correlation {best:.3f})")
         scores = self._sequence_scores(indices, rhos, lam)
         # The vote is taken over keyframes within ±K_s of the belief, so it has no bias ahead.
         centre = round(lam)
         eligible = np.where(np.abs(indices - centre) <= cfg.search_neighbours, scores, -np.inf)
         matched = int(indices[int(np.argmax(eligible))])
-        rc = d_c = pull = 0.0
+        rc = d_c = pull = lateral = 0.0
         turning = bool(self.path.turning[segment])
         if best < cfg.correction_min_correlation:
             self.rejected["correction_weak_match"] += 1
@@ -335,11 +367,18 @@ class RepeatLocaliser:
                     float(self.path.poses[n, 2]))
             delta = corrections.heading_correction(delta_prev, delta_next, rhos[k_prev], rhos[k_next], u,
                                                    1.0, cfg.correlation_threshold, turning)  # Δθ (rad)
+            if delta != 0.0 and cfg.offset_filter:
+                delta += self.path.left_offset(segment, taught) / cfg.scene_depth_m  # believed offset's parallax
             if delta != 0.0:
-                if corrections.consistent_heading(delta, self.recent_headings, cfg.heading_gate_deg):
-                    rc = cfg.heading_gain * rate * delta
-                else:
+                if not corrections.consistent_heading(delta, self.recent_headings, cfg.heading_gate_deg):
                     self.rejected["heading_outside_gate"] += 1
+                elif cfg.offset_filter:
+                    estimate = offset_filter.update(self.offset_covariance, delta, self.offset_noise,
+                                                    cfg.heading_gain * rate)
+                    self.offset_covariance = estimate.covariance
+                    rc, lateral = -estimate.heading_rad, estimate.lateral_m
+                else:
+                    rc = cfg.heading_gain * rate * delta
                 self.recent_headings.append(delta)
             pos = corrections.along_path_position(n, self.count, cfg.search_neighbours, by_index,
                                                   u, cfg.correlation_threshold)
@@ -353,20 +392,21 @@ class RepeatLocaliser:
                     and rhos[matched - lo] >= cfg.correlation_threshold):
                 step = float(np.clip(matched - belief, -RELOCALISATION_SPAN, RELOCALISATION_SPAN))
                 pull = cfg.relocalisation_gain * rate * step * spacing
-            self._apply(rc, -d_c + pull)
+            self._apply(rc, -d_c + pull, lateral)
         return CorrectionResult(stamp_ns, rc, -d_c + pull, matched, tuple(int(j) for j in indices),
                                 tuple(int(v) for v in offsets), tuple(float(v) for v in rhos),
-                                self.belief_keyframe, self.progress_lambda)
+                                self.belief_keyframe, self.progress_lambda, lateral)
 
-    def _apply(self, rc: float, forward_m: float) -> None:
-        """Rotate the path about the robot by rc (CCW) and slide it back by ``forward_m``.
+    def _apply(self, rc: float, forward_m: float, left_m: float = 0.0) -> None:
+        """Rotate the path about the robot by rc (CCW), slide it back by ``forward_m`` and right by ``left_m``.
 
-        In the taught frame the robot turns by −rc and moves ``forward_m`` along the segment's
-        direction of travel: the goal ahead comes nearer (reference §7.5 (c)).
+        In the taught frame the robot turns by −rc, moves ``forward_m`` along the segment's direction
+        of travel (the goal ahead comes nearer, reference §7.5 (c)) and ``left_m`` to its left.
         """
         x, y, yaw = self._taught_pose()
         i = self.segment
         a, b = self.path.poses[i, :2], self.path.poses[i + 1, :2]
         t = (b - a) / max(float(self.path.chords[i]), 1e-9)
-        self._set_taught_pose((x + forward_m * float(t[0]), y + forward_m * float(t[1]), yaw - rc))
+        self._set_taught_pose((x + forward_m * float(t[0]) - left_m * float(t[1]),
+                               y + forward_m * float(t[1]) + left_m * float(t[0]), yaw - rc))
         self._relocate()

@@ -210,6 +210,14 @@ class TaughtPath:
         ab = self.poses[i + 1, :2] - a
         return float(((pose[0] - a[0]) * ab[0] + (pose[1] - a[1]) * ab[1]) / (self.chords[i] ** 2))
 
+    def left_offset(self, i: int, pose: Pose) -> float:
+        """Signed distance (m) of a pose left of segment i's chord (0 on a turn on the spot)."""
+        if self.turning[i]:
+            return 0.0
+        a = self.poses[i, :2]
+        ab = self.poses[i + 1, :2] - a
+        return float((ab[0] * (pose[1] - a[1]) - ab[1] * (pose[0] - a[0])) / self.chords[i])
+
     def _reached(self, i: int, u: float) -> bool:
         """Whether segment i is done at u: u ≥ 1, or within TURN_TOLERANCE_RAD of a turn's end
         (a turning goal is reached within a heading tolerance, reference §7.4; without it a robot

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import collections
+import math
 import sys
 import threading
 import time
@@ -51,7 +52,8 @@ def _reference_message(seq: int, stamp_ns: int, s: ReferenceSample) -> messages.
 
 def _correction_message(seq: int, c: CorrectionResult) -> messages.Correction:
     return messages.Correction(seq, c.stamp_ns, "odom", c.heading_correction_rad, c.along_path_correction_m,
-                               c.matched_keyframe, c.keyframe_indices, c.offsets_px, c.correlations)
+                               c.matched_keyframe, c.keyframe_indices, c.offsets_px, c.correlations,
+                               c.lateral_correction_m)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -132,6 +134,9 @@ def main(argv: list[str] | None = None) -> int:
             corr_pub.put(_correction_message(corr_pub.next_seq(), result))
             runtime.info["matched_keyframe"] = str(result.matched_keyframe)
             runtime.info["image_lag_ms"] = f"{localiser.capture_lag_s * 1e3:.0f}"  # newest odometry − frame stamp
+            if config.offset_filter:  # how sure the planner is of the robot's place across the path
+                runtime.info["offset_std_cm"] = f"{localiser.offset_covariance.lateral_std_m * 100:.1f}"
+                runtime.info["heading_std_deg"] = f"{math.degrees(localiser.offset_covariance.heading_std_rad):.2f}"
         publish_changes()
 
     runtime.state = localiser.state
