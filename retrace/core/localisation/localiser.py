@@ -29,7 +29,7 @@ from retrace.core.localisation import corrections, offset_filter
 from retrace.core.localisation.odometry_history import OdometryHistory
 from retrace.core.localisation.path import TaughtPath
 from retrace.core.localisation.reference import ReferenceSample, ReferenceState, advance_reference, hold_sample
-from retrace.core.localisation.se2 import Pose, compose, inverse, wrap
+from retrace.core.localisation.se2 import Pose, compose, inverse, relative
 from retrace.core.planner_config import PlannerConfig
 from retrace.core.vision.ncc import PreparedReference, best_offsets, offset_to_rad, prepare_query
 
@@ -169,10 +169,9 @@ class RepeatLocaliser:
     def _predict_offset(self, stamp_ns: int, odom_pose: Pose) -> None:
         """Grow the offset filter's covariance by the odometry motion since the last frame."""
         if self._filtered_at is not None:
-            stamp0, (x0, y0, yaw0) = self._filtered_at
+            stamp0, pose0 = self._filtered_at
             dt = max(0.0, (stamp_ns - stamp0) * 1e-9)
-            forward = (odom_pose[0] - x0) * math.cos(yaw0) + (odom_pose[1] - y0) * math.sin(yaw0)
-            turned = wrap(odom_pose[2] - yaw0)
+            forward, _, turned = relative(pose0, odom_pose)  # the motion in the last frame's body frame
             self.offset_covariance = offset_filter.predict(
                 self.offset_covariance, forward, turned, offset_filter.moving_seconds(dt, forward, turned),
                 self.offset_noise)
