@@ -256,9 +256,42 @@ class GroundTruth(Message):
 
 @dataclasses.dataclass(frozen=True)
 class Clock(Message):
-    """Simulated (or replayed) time; ``stamp_ns`` is "now". ``rate`` is the real-time factor."""
+    """Simulated (or replayed) time; ``stamp_ns`` is "now". ``rate`` is the real-time factor the
+    clock runs at between messages; 0 means it moves only with the messages (lockstep, or as fast
+    as possible), so no process runs its clock on past the newest stamp."""
 
     rate: float = 1.0
+
+
+#: ``Pace.hold_ns`` of a participant that holds nothing.
+NO_HOLD_NS = 2**63 - 1
+
+
+@dataclasses.dataclass(frozen=True)
+class Pace(Message):
+    """A lockstep participant's word to the simulator (``sim/pace``): how far sim time may go.
+
+    ``hold_ns``: the simulator does not step past this time on this participant's account (the
+    camera's next frame; NO_HOLD_NS for none). ``sent_ns``: the stamp of the newest message it
+    published on ``sent_key`` (the camera's last frame on ``camera/image``). ``handled_ns``: the
+    stamp of the newest input on ``upstream`` it has finished with; the simulator does not step
+    more than ``window_ns`` past anything sent on ``upstream`` until it is handled (``upstream``
+    "sim": the MCU's odometry, which the driver handles by writing the command that answers it).
+    ``leaving``: stop waiting for me.
+    """
+
+    participant: str
+    hold_ns: int = NO_HOLD_NS
+    sent_key: str = ""
+    sent_ns: int = 0
+    upstream: str = ""
+    handled_ns: int = 0
+    window_ns: int = 0
+    leaving: bool = False
+
+    def check(self) -> None:
+        if min(self.hold_ns, self.sent_ns, self.handled_ns, self.window_ns) < 0:
+            raise MessageError("pace times must not be negative")
 
 
 # --------------------------------------------------------------------------------------------
@@ -324,6 +357,9 @@ class Reference(Message):
     stop: bool = False
 
 
+FRAME_HANDLINGS = ("judged", "ignored", "skipped")
+
+
 @dataclasses.dataclass(frozen=True)
 class Correction(Message):
     """One frame's image corrections: heading, along-path and sideways (the offset filter's; 0
@@ -336,14 +372,34 @@ class Correction(Message):
     offsets_px: tuple[int, ...]
     correlations: tuple[float, ...]
     lateral_correction_m: float = 0.0  # > 0: the belief moved left
+    #: "judged" (the localiser used it), "ignored: why" (it could not: finished, no odometry yet…)
+    #: or "skipped: why" (never given to it: the planner fell behind)
+    handling: str = "judged"
+    #: 0: taken in stamp order (once odometry ``window`` past the frame's stamp had come); else the
+    #: frame arrived late and was taken right after the odometry stamped this
+    late_after_odom_ns: int = 0
 
     def check(self) -> None:
+        if not self.handling.startswith(FRAME_HANDLINGS):
+            raise MessageError(f"frame handling {self.handling!r} is not one of {FRAME_HANDLINGS}")
         n = len(self.keyframe_indices)
         if len(self.offsets_px) != n or len(self.correlations) != n:
             raise MessageError("keyframe_indices, offsets_px and correlations differ in length")
 
 
 PLANNER_STATES = ("idle", "teaching", "repeating", "lost", "finished")
+
+
+@dataclasses.dataclass(frozen=True)
+class PlannerSetup(Message):
+    """What a repeating planner runs with (``planner/setup``, at start and every few seconds), so
+    that ``retrace replay REC --check`` can start the same planner: the route folder, a digest of
+    its content, and every planner setting (as given to ``retrace repeat --config``)."""
+
+    route: str
+    route_sha256: str
+    settings_toml: str
+    loop: bool = False
 
 
 @dataclasses.dataclass(frozen=True)
@@ -409,8 +465,8 @@ class ServiceReply(Message):
 MESSAGE_TYPES: dict[str, type[Message]] = {
     cls.SCHEMA: cls
     for cls in (
-        Image, WheelOdometry, GroundTruth, Clock, VelocityCommand, ActiveController, RobotStatus,
-        Reference, Correction, PlannerState, Ping, Pong, ProcessStatus, ServiceReply,
+        Image, WheelOdometry, GroundTruth, Clock, Pace, VelocityCommand, ActiveController, RobotStatus,
+        Reference, Correction, PlannerState, PlannerSetup, Ping, Pong, ProcessStatus, ServiceReply,
     )
 }
 

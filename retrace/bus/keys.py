@@ -18,12 +18,19 @@ STATUS = "status"
 PLANNER_REFERENCE = "planner/reference"
 PLANNER_CORRECTION = "planner/correction"
 PLANNER_STATE = "planner/state"
+PLANNER_SETUP = "planner/setup"
 CMD_VEL = "cmd_vel"
 CONTROL_ACTIVE = "control/active"
 SIM_GROUND_TRUTH = "sim/ground_truth"
 SIM_CLOCK = "sim/clock"
+SIM_PACE = "sim/pace"
 PING = "diagnostics/ping"
 PONG = "diagnostics/pong"
+
+
+def sim_pace(participant: str) -> str:
+    """A lockstep participant's reports to the simulator, e.g. ``sim/pace/camera``."""
+    return f"{SIM_PACE}/{check_chunk(participant)}"
 
 
 def controller_cmd_vel(controller: str) -> str:

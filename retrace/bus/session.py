@@ -119,8 +119,11 @@ class Latest(Generic[M]):
 class Bus:
     """One Zenoh session of one process, scoped to one robot's namespace."""
 
-    def __init__(self, robot: str, config: BusConfig | None = None) -> None:
+    def __init__(self, robot: str, config: BusConfig | None = None, lossless: bool = False) -> None:
         self.keys = Keys(robot)
+        # Simulation and replay (sim time) lose nothing: publishers wait for a congested link
+        # (congestion control BLOCK) instead of dropping; a robot's commands drop rather than wait.
+        self.congestion = zenoh.CongestionControl.BLOCK if lossless else zenoh.CongestionControl.DROP
         self.config = config or BusConfig()
         self.counters = Counters()
         self.session = _open_session(self.config)
@@ -133,17 +136,18 @@ class Bus:
     def publisher(
         self, stream: str, cls: type[M], *, command: bool = False, absolute: bool = False
     ) -> Publisher[M]:
-        """A typed publisher on ``stream``. ``command=True``: real-time priority, express, DROP."""
+        """A typed publisher on ``stream``. ``command=True``: real-time priority, express. Congestion
+        control DROP, or BLOCK on a lossless bus."""
         key = stream if absolute else self.keys.data(stream)
         encoding = zenoh.Encoding("application/msgpack").with_schema(cls.schema_name())
         if command:
             pub = self.session.declare_publisher(
-                key, encoding=encoding, congestion_control=zenoh.CongestionControl.DROP,
+                key, encoding=encoding, congestion_control=self.congestion,
                 priority=zenoh.Priority.REAL_TIME, express=True,
             )
         else:
             pub = self.session.declare_publisher(
-                key, encoding=encoding, congestion_control=zenoh.CongestionControl.DROP
+                key, encoding=encoding, congestion_control=self.congestion
             )
         self._keep.append(pub)
         return Publisher(self, key, cls, pub)
@@ -222,6 +226,10 @@ class Bus:
                 log.warning("rejected a message on %s: %s (rejected so far: %d)",
                             key, exc, self.counters["rejected"])
             return None
+
+    def keep(self, declared: Any) -> None:
+        """Hold a declared Zenoh object (subscriber, queryable…) for the life of the bus."""
+        self._keep.append(declared)
 
     # ---------------------------------------------------------------- request / reply
     def serve(self, key: str, handler: Callable[[dict[str, str], bytes | None], messages.Message]) -> None:

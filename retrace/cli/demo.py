@@ -21,9 +21,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--terrain", choices=["indoor", "wet-grass"], default="indoor")
     parser.add_argument("--speed", type=float, default=0.35, help="commanded repeat speed, m/s (default 0.35)")
     parser.add_argument("--controller", choices=["smc", "baseline"], default="smc")
-    parser.add_argument("--rate", type=float, default=2.0,
-                        help="simulation speed as a multiple of real time (default 2; the simulated camera "
-                             "keeps its 10 Hz of sim time up to about 4 on 2 cores)")
+    parser.add_argument("--rate", type=float, default=0.0,
+                        help="the fastest the simulation may run, as a multiple of real time (default 0: as "
+                             "fast as the pipeline keeps up; it never runs ahead of it, so the result does "
+                             "not depend on the rate or the machine's load)")
     parser.add_argument("--seed", type=int, default=1, help="seed of slip, noise and appearance (default 1)")
     parser.add_argument("--route", default="builtin", help="builtin (40 m), short (6 m), or a route plan TOML")
     parser.add_argument("--start-offset-m", type=float, default=0.0, help="lateral start offset of the repeat")
@@ -44,6 +45,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     exit_on_sigterm()
     from retrace.demo.evaluation import evaluate_demo, write_json
+    from retrace.demo.health import format_health
     from retrace.demo.pipeline import repeat, teach
     from retrace.route.format import load_route
 
@@ -60,20 +62,27 @@ def main(argv: list[str] | None = None) -> int:
         print(f"[{time.monotonic() - t0:6.1f} s] {line}", file=sys.stderr, flush=True)
 
     route_dir = run_dir / "route"
-    progress(f"run folder {run_dir}; teaching the {args.route} route on {args.terrain} at {args.rate}× real time")
-    teach(opts, route_dir, progress)
+    pace = "as fast as the pipeline keeps up" if args.rate == 0 else f"at most {args.rate}× real time"
+    progress(f"run folder {run_dir}; teaching the {args.route} route on {args.terrain}, {pace}")
+    taught = teach(opts, route_dir, progress)
     route = load_route(route_dir)
     progress(f"repeating with {args.controller} at {args.speed} m/s")
-    _, finished = repeat(opts, route_dir, progress)
-    if not finished:
+    repeated = repeat(opts, route_dir, progress)
+    if not repeated.finished:
         progress("the planner did not report the end of the route")
     label = f"{args.controller} {args.terrain} {args.speed} m/s"
     result = evaluate_demo(run_dir / "teach.mcap", run_dir / "repeat.mcap", run_dir / "figure4.png", label,
                            args.seed, [k.stamp_ns for k in route.keyframes])
     print(result.table)
+    print()
+    print(format_health("teach", taught.health))
+    print(format_health("repeat", repeated.health))
+    if repeated.health.problems and result.report.succeeded:
+        print("note: the repeat meets the metrics, but its health is flagged above")
     print(f"\nfigure: {result.figure}\nrecordings: {run_dir / 'teach.mcap'}, {run_dir / 'repeat.mcap'}")
     if args.json:
-        write_json(Path(args.json), result, dataclasses.asdict(opts))
+        write_json(Path(args.json), result, dataclasses.asdict(opts),
+                   {"teach": taught.health.to_dict(), "repeat": repeated.health.to_dict()})
         print(f"json: {args.json}")
     progress("done")
     return 0 if result.report.succeeded else 1

@@ -22,7 +22,9 @@ def build_parser() -> argparse.ArgumentParser:
     """Options of ``retrace eval``."""
     parser = argparse.ArgumentParser(prog="retrace eval", description=__doc__)
     parser.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3], help="seeds (default 1 2 3)")
-    parser.add_argument("--rate", type=float, default=2.0, help="simulation speed × real time (default 2)")
+    parser.add_argument("--rate", type=float, default=0.0,
+                        help="the fastest the simulation may run, × real time (default 0: as fast as the "
+                             "pipeline keeps up; results do not depend on it)")
     parser.add_argument("--route", default="builtin", help="builtin, short, or a route plan TOML")
     parser.add_argument("--no-sensitivity", action="store_true", help="skip the sensitivity analysis")
     parser.add_argument("--out", default=None, help="output folder (default runs/eval-<time>)")

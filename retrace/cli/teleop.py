@@ -18,6 +18,7 @@ import tty
 
 from retrace import messages
 from retrace.cli.client import add_client_arguments, open_client_bus
+from retrace.runtime.robot_clock import RobotClock
 
 RATE_HZ = 20.0
 
@@ -71,6 +72,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     bus = open_client_bus(args)
     pub = bus.publisher(args.stream, messages.VelocityCommand, command=True)
+    robot_clock = RobotClock(bus)  # commands carry the robot's clock, which judges their freshness
     cmd: TeleopCommand | None = TeleopCommand()
     fd = sys.stdin.fileno()
     saved = termios.tcgetattr(fd)
@@ -87,12 +89,12 @@ def main(argv: list[str] | None = None) -> int:
                     print(f"\rvx {cmd.vx_mps:+.2f} m/s  omega {cmd.omega_radps:+.2f} rad/s   ",
                           end="", file=sys.stderr)
             if cmd is not None and time.monotonic() >= next_tick:
-                pub.put(messages.VelocityCommand(pub.next_seq(), time.time_ns(), "base_link",
+                pub.put(messages.VelocityCommand(pub.next_seq(), robot_clock.now_ns(), "base_link",
                                                  cmd.vx_mps, cmd.omega_radps, "teleop"))
                 next_tick += 1.0 / RATE_HZ
     finally:
         termios.tcsetattr(fd, termios.TCSADRAIN, saved)
-        pub.put(messages.VelocityCommand(pub.next_seq(), time.time_ns(), "base_link", 0.0, 0.0, "teleop"))
+        pub.put(messages.VelocityCommand(pub.next_seq(), robot_clock.now_ns(), "base_link", 0.0, 0.0, "teleop"))
         bus.close()
         print(file=sys.stderr)
     return 0

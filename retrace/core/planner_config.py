@@ -59,6 +59,10 @@ class PlannerConfig:
     turn_drift_per_rt_rad: float = 0.1  # odometry heading drift (rad) per √(rad turned)
     initial_offset_m: float = 0.03  # sideways offset's error at the start (1σ)
     initial_heading_deg: float = 3.0  # heading's error at the start (1σ)
+    # Inputs: a frame is taken once odometry this long past its stamp has come (input_order.py), so
+    # where it falls among the odometry does not depend on which arrived first; later is "late"
+    reorder_window_s: float = 0.1
+    max_waiting_frames: int = 16  # frames waiting for their odometry; the oldest beyond is skipped
     gain_rate_hz: float = 0.0  # 0: gains per frame (paper); > 0: per frame at this rate, scaled by frame interval
     search_neighbours: int = 3  # K_s: match 2·K_s + 3 keyframes around the next goal
     turning_ratio: float = 0.5  # segment is a turn on the spot if shorter than ratio · τ_s
@@ -110,6 +114,8 @@ class PlannerConfig:
             (min(self.skid_m_per_rt_s, self.heading_drift_deg_per_rt_m, self.turn_drift_per_rt_rad,
                  self.initial_offset_m, self.initial_heading_deg) >= 0, "offset filter noise levels must be ≥ 0"),
             (self.sequence_frames >= 1 and self.recover_frames >= 1, "frame counts must be ≥ 1"),
+            (0 <= self.reorder_window_s <= 2.0 and self.max_waiting_frames >= 1,
+             "reorder_window_s must be in [0, 2] and max_waiting_frames ≥ 1"),
             (0 < self.speed_mps <= 3.0, "speed_mps must be in (0, 3]"),
             (self.turn_rate_radps > 0 and self.accel_mps2 > 0 and self.turn_accel_radps2 > 0,
              "turn rate and accelerations must be > 0"),

@@ -92,9 +92,10 @@ def evaluate_demo(teach_mcap: Path, repeat_mcap: Path, figure_path: Path, label:
     return DemoResult(report, summary, table, figure, teach, repeat)
 
 
-def write_json(path: Path, result: DemoResult, options: dict[str, Any]) -> None:
-    """Every figure of the table (and the settings) as JSON."""
+def write_json(path: Path, result: DemoResult, options: dict[str, Any],
+               health: dict[str, Any] | None = None) -> None:
+    """Every figure of the table (and the settings and the run's health) as JSON."""
     body = {"options": to_jsonable(options), "summary": result.summary,
-            "run": to_jsonable(result.report.scalars()),
+            "run": to_jsonable(result.report.scalars()), "health": to_jsonable(health or {}),
             "recording_problems": {"teach": result.teach.problems, "repeat": result.repeat.problems}}
     path.write_text(json.dumps(body, indent=2, default=str))

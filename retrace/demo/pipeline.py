@@ -4,7 +4,10 @@ OS process on a private Zenoh rendezvous and namespace, everything recorded to M
 Teach: simulator, Jackal driver (on the simulator's pty), camera, recorder, planner (teach)
 and the scripted teach driver. Repeat: a fresh simulator (new seed: other slip, other
 appearance), driver, camera, recorder, planner (repeat), control selector and the controllers;
-the chosen one is made active with ``control use``. All run on the simulator's clock.
+the selector starts with the chosen one. All run on the simulator's clock, in lockstep
+(``retrace sim --lockstep``): sim time starts once every process of the loop is up, and
+advances only while they keep up, so a run gives the same result at any ``--rate`` and load.
+At the end of each phase every process's counters are read into a :class:`RunHealth`.
 """
 
 from __future__ import annotations
@@ -27,6 +30,7 @@ from retrace import messages
 from retrace.bus import keys
 from retrace.bus.config import BusConfig
 from retrace.bus.session import Bus
+from retrace.demo.health import RunHealth
 from retrace.launch.supervisor import die_with_parent
 
 
@@ -37,7 +41,7 @@ class DemoOptions:
     terrain: str = "indoor"
     speed_mps: float = 0.35
     controller: str = "smc"
-    rate: float = 2.0
+    rate: float = 0.0  # at most this × real time; 0: as fast as the pipeline keeps up
     seed: int = 1
     route: str = "builtin"
     run_dir: Path = Path("runs/demo")
@@ -121,6 +125,11 @@ class Watcher:
     def _on_truth(self, truth: messages.GroundTruth) -> None:
         self.truth = truth
 
+    def sim_now_ns(self) -> int:
+        """Sim time as the newest ground truth says (0 before any)."""
+        truth = self.truth
+        return truth.stamp_ns if truth is not None else 0
+
     def _on_reference(self, reference: messages.Reference) -> None:
         self.reference = reference
 
@@ -141,26 +150,46 @@ def _wait(predicate: Callable[[], bool], timeout_s: float, phase: Phase, what: s
         time.sleep(0.05)
 
 
+#: The processes of the loop a demo's simulator waits for (their names), besides the command sources.
+LOOP_PARTICIPANTS = ("camera", "planner", "jackal_driver")
+
+
 def _common_sim(phase: Phase, opts: DemoOptions, seed: int, start: tuple[float, float, float],
-                recording: Path, extra_record: tuple[str, ...] = ()) -> None:
+                recording: Path, command_sources: tuple[str, ...], extra_record: tuple[str, ...] = ()) -> None:
     link = phase.run_dir / f"{phase.name}-jackal.pty"
     phase.start("recorder", "record", "-o", str(recording), *extra_record)
     phase.start("sim", "sim", "--terrain", opts.terrain, "--seed", str(seed), "--rate", str(opts.rate),
-                "--pty-link", str(link), "--start-pose", ",".join(f"{v:.6f}" for v in start))
+                "--pty-link", str(link), "--start-pose", ",".join(f"{v:.6f}" for v in start),
+                "--lockstep", ",".join((*LOOP_PARTICIPANTS, *command_sources)))
     phase.start("driver", "jackal-driver", "--port", str(link))
     phase.start("camera", "camera", "--source", "sim", "--appearance-seed", str(seed),
                 "--rate-hz", str(opts.camera_rate_hz), "--latency-ms", str(opts.camera_latency_ms))
 
 
+def collect_health(bus: Bus, active_controller: str = "") -> RunHealth:
+    """Every process's counters, read now (before the phase stops them)."""
+    statuses = bus.request(bus.keys.service_pattern("status"), messages.ProcessStatus, timeout_s=3.0)
+    return RunHealth.from_statuses(statuses, active_controller)
+
+
+@dataclasses.dataclass(frozen=True)
+class PhaseResult:
+    """A phase's recording, whether the planner reached the end (repeat), and its health."""
+
+    recording: Path
+    finished: bool
+    health: RunHealth
+
+
 ProgressFn = Callable[[str], None]
-#: A repeat whose planner stays lost this long (wall time; the robot is stopped) is over.
+#: A repeat whose planner stays lost this long (sim time; the robot is stopped) is over.
 GIVE_UP_LOST_S = 15.0
 #: 0.39 m (Dall'Osto et al.'s Jackal goal look-ahead) minus the planner's 0.15 m look-ahead.
 BASELINE_EXTRA_LOOKAHEAD_M = 0.24
 
 
-def teach(opts: DemoOptions, route_dir: Path, progress: ProgressFn) -> Path:
-    """Run the teach phase into ``route_dir``; returns the recording of it (teach.mcap)."""
+def teach(opts: DemoOptions, route_dir: Path, progress: ProgressFn) -> PhaseResult:
+    """Run the teach phase into ``route_dir``; returns its recording (teach.mcap) and health."""
     from retrace.processes.scripted_teacher.process import plan_from_name
 
     plan = plan_from_name(opts.route)
@@ -171,9 +200,9 @@ def teach(opts: DemoOptions, route_dir: Path, progress: ProgressFn) -> Path:
     bus = Bus(robot, BusConfig(rendezvous=env["RETRACE_RENDEZVOUS"]))
     try:
         watcher = Watcher(bus)
-        _common_sim(phase, opts, opts.seed, (plan.start_x_m, plan.start_y_m, plan.start_yaw_rad), recording)
+        _common_sim(phase, opts, opts.seed, (plan.start_x_m, plan.start_y_m, plan.start_yaw_rad), recording,
+                    ("teach-drive",))
         phase.start("planner", "teach", str(route_dir), *opts.teach_args)
-        _wait(lambda: watcher.state is not None and watcher.state.state == "teaching", 60, phase, "teach start")
         drive = phase.start("teach-drive", "teach-drive", "--route", opts.route,
                             "--speed-mps", str(opts.teach_speed_mps))
         budget_s = opts.timeout_factor * plan.length_m / opts.teach_speed_mps / max(opts.rate, 0.5) + 120
@@ -183,16 +212,20 @@ def teach(opts: DemoOptions, route_dir: Path, progress: ProgressFn) -> Path:
             raise TimeoutError(f"teach drive did not finish within {budget_s:.0f} s")
         if drive.returncode != 0:
             raise RuntimeError(f"teach drive failed:\n{phase.log_tail('teach-drive')}")
+        health = collect_health(bus)
         count = watcher.state.keyframe_count if watcher.state else 0
         progress(f"teach: done, {count} keyframes")
     finally:
         phase.stop(first=("planner",))
         bus.close()
-    return recording
+    return PhaseResult(recording, True, health)
 
 
-def repeat(opts: DemoOptions, route_dir: Path, progress: ProgressFn, name: str = "repeat") -> tuple[Path, bool]:
-    """Run the repeat phase; returns its recording (<name>.mcap) and whether the planner finished."""
+def repeat(opts: DemoOptions, route_dir: Path, progress: ProgressFn, name: str = "repeat",
+           on_start: Callable[[dict[str, str]], None] | None = None) -> PhaseResult:
+    """Run the repeat phase; returns its recording (<name>.mcap), whether the planner finished
+    and the run's health. ``on_start(env)`` is called once its processes are started, with the
+    environment that reaches its namespace (to watch or disturb the run from outside)."""
     from retrace.processes.scripted_teacher.process import plan_from_name
 
     plan = plan_from_name(opts.route)
@@ -207,21 +240,21 @@ def repeat(opts: DemoOptions, route_dir: Path, progress: ProgressFn, name: str =
     finished = False
     try:
         watcher = Watcher(bus)
-        _common_sim(phase, opts, opts.seed + 1000, start, recording)
-        phase.start("selector", "control-selector")
+        _common_sim(phase, opts, opts.seed + 1000, start, recording, ("control_selector", "smc", "baseline"))
+        phase.start("selector", "control-selector", "--initial", opts.controller)
+        # Dall'Osto's goal publisher places the baseline's goal L = 0.39 m ahead of the robot's
+        # localised position (Jackal launch); retrace's reference already leads by up to the
+        # planner's 0.15 m look-ahead, so the baseline adds the rest.
         for law in ("smc", "baseline"):
+            gains = ("--gain", f"lookahead_m={BASELINE_EXTRA_LOOKAHEAD_M}") if law == "baseline" else ()
             phase.start(f"controller-{law}", "controller", "--law", law, "--name", law,
-                        "--max-speed-mps", str(opts.speed_mps))
+                        "--max-speed-mps", str(opts.speed_mps), *gains)
         # The demo starts the repeat where the teach run started, and the built-in route passes
         # the start again at its end: start at keyframe 0 rather than globally (ambiguous there).
         phase.start("planner", "repeat", str(route_dir), "--speed", str(opts.speed_mps),
                     "--set", "global_localisation=false", *opts.planner_args)
-        # Dall'Osto's goal publisher places the baseline's goal L = 0.39 m ahead of the robot's
-        # localised position (Jackal launch); retrace's reference already leads by up to the
-        # planner's 0.15 m look-ahead, so the baseline adds the rest.
-        _wait(lambda: _control(env, "set", "baseline", f"lookahead_m={BASELINE_EXTRA_LOOKAHEAD_M}"), 60, phase,
-              "setting the baseline's look-ahead")
-        _wait(lambda: _control(env, "use", opts.controller), 60, phase, f"selecting controller {opts.controller}")
+        if on_start is not None:
+            on_start(env)
         budget_s = opts.timeout_factor * plan.length_m / opts.speed_mps / max(opts.rate, 0.5) + 120
 
         def repeat_progress() -> str | None:
@@ -229,15 +262,16 @@ def repeat(opts: DemoOptions, route_dir: Path, progress: ProgressFn, name: str =
                 return f"repeat: planner lost ({watcher.state.reason})"
             return watcher.reference and f"repeat: {100 * watcher.reference.progress:.0f} % of the route"
 
-        lost_since: list[float] = []
+        lost_since_ns: list[int] = []
 
-        def ended() -> bool:
+        def ended() -> bool:  # lost for GIVE_UP_LOST_S of sim time
             state = watcher.state.state if watcher.state is not None else ""
             if state != "lost":
-                lost_since.clear()
-            elif not lost_since:
-                lost_since.append(time.monotonic())
-            return state == "finished" or bool(lost_since and time.monotonic() - lost_since[0] > GIVE_UP_LOST_S)
+                lost_since_ns.clear()
+            elif not lost_since_ns:
+                lost_since_ns.append(watcher.sim_now_ns())
+            return state == "finished" or bool(
+                lost_since_ns and watcher.sim_now_ns() - lost_since_ns[0] > GIVE_UP_LOST_S * 1e9)
 
         ended_in_time = _supervise(phase, "repeat", ended, budget_s, progress, repeat_progress)
         finished = watcher.state is not None and watcher.state.state == "finished"
@@ -245,11 +279,20 @@ def repeat(opts: DemoOptions, route_dir: Path, progress: ProgressFn, name: str =
             progress(f"repeat: not finished within {budget_s:.0f} s")
         elif not finished:
             progress(f"repeat: planner lost for {GIVE_UP_LOST_S:.0f} s (the robot stands still): giving up")
-        time.sleep(0.5)
+        _wait_sim_time(watcher, 0.5, 5.0)  # the robot comes to rest in the recording
+        health = collect_health(bus, opts.controller)
     finally:
         phase.stop(first=("planner", "controller-smc", "controller-baseline"))
         bus.close()
-    return recording, finished
+    return PhaseResult(recording, finished, health)
+
+
+def _wait_sim_time(watcher: Watcher, sim_s: float, wall_timeout_s: float) -> None:
+    """Let ``sim_s`` of sim time pass (at most ``wall_timeout_s`` of wall time)."""
+    start = watcher.sim_now_ns()
+    end = time.monotonic() + wall_timeout_s
+    while watcher.sim_now_ns() - start < sim_s * 1e9 and time.monotonic() < end:
+        time.sleep(0.02)
 
 
 def _supervise(phase: Phase, what: str, done: Callable[[], bool], budget_s: float, progress: ProgressFn,
@@ -270,10 +313,3 @@ def _supervise(phase: Phase, what: str, done: Callable[[], bool], budget_s: floa
             progress(line)
         time.sleep(0.05)
     return True
-
-
-def _control(env: dict[str, str], *args: str) -> bool:
-    """``retrace control ARGS`` in the phase's namespace; True if accepted."""
-    result = subprocess.run([sys.executable, "-m", "retrace", "control", *args], env=env,
-                            capture_output=True, text=True, timeout=30)
-    return result.returncode == 0

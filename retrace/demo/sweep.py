@@ -20,6 +20,7 @@ from retrace.core.metrics.report import RunReport, aggregate, format_table, to_j
 from retrace.core.planner_config import config_from_args
 from retrace.demo.evaluation import evaluate_demo
 from retrace.demo.figures import sweep_figure
+from retrace.demo.health import RunHealth
 from retrace.demo.pipeline import DemoOptions, repeat, teach
 from retrace.processes.planner.repeat import build_parser as build_repeat_parser
 
@@ -126,6 +127,7 @@ def run_sweep(cases: list[EvalCase], out_dir: Path, rate: float, route: str,
     """
     out_dir.mkdir(parents=True, exist_ok=True)
     taught: dict[tuple[str, int, tuple[str, ...]], tuple[Path, list[int]]] = {}
+    taught_health: dict[tuple[str, int, tuple[str, ...]], RunHealth] = {}
     reports: dict[str, list[RunReport]] = {}
     runs: list[dict[str, Any]] = []
     from retrace.route.format import load_route
@@ -140,7 +142,7 @@ def run_sweep(cases: list[EvalCase], out_dir: Path, rate: float, route: str,
             if not reevaluate:
                 progress(f"[{i + 1}/{len(cases)}] teaching {case.terrain} seed {case.seed} {' '.join(case.teach_args)}")
                 teach_dir.mkdir(parents=True, exist_ok=True)
-                teach(opts, teach_dir / "route", progress)
+                taught_health[key] = teach(opts, teach_dir / "route", progress).health
             taught[key] = (teach_dir, [k.stamp_ns for k in load_route(teach_dir / "route").keyframes])
         teach_dir, stamps = taught[key]
         case_dir = out_dir / case.slug
@@ -149,25 +151,53 @@ def run_sweep(cases: list[EvalCase], out_dir: Path, rate: float, route: str,
         progress(f"[{i + 1}/{len(cases)}] {'evaluating' if reevaluate else 'repeating'} {case.label} seed {case.seed}")
         entry: dict[str, Any] = {"case": dataclasses.asdict(case), "label": case.label}
         try:
+            health: RunHealth | None = None
             if reevaluate:
                 recording, finished = case_dir / "repeat.mcap", None
                 if not recording.is_file():
                     raise FileNotFoundError(f"{recording} is not there (the run failed)")
             else:
-                recording, finished = repeat(opts, teach_dir / "route", progress)
+                outcome = repeat(opts, teach_dir / "route", progress)
+                recording, finished, health = outcome.recording, outcome.finished, outcome.health
+                if health.problems:
+                    progress(f"    health flagged: {'; '.join(health.problems)}")
             result = evaluate_demo(teach_dir / "teach.mcap", recording, case_dir / "figure4.png",
                                    case.label, case.seed, stamps)
             reports.setdefault(case.label, []).append(result.report)
             entry.update(finished=finished, succeeded=result.report.succeeded,
                          scalars=to_jsonable(result.report.scalars()))
+            if health is not None:
+                entry["health"] = health.to_dict()
+                if key in taught_health:
+                    entry["teach_health"] = taught_health[key].to_dict()
         except Exception as exc:  # a crashed run is a result (a failure), not the end of the sweep
             progress(f"    run failed: {exc}")
             entry.update(finished=False, succeeded=False, error=str(exc))
         runs.append(entry)
     rows = [(label, aggregate(rs)) for label, rs in reports.items()]
     figure = sweep_figure(out_dir / "eval.png", rows) if rows else None
-    return {"rows": rows, "runs": runs, "table": format_table(rows) if rows else "(no completed runs)",
+    table = format_table(rows) if rows else "(no completed runs)"
+    return {"rows": rows, "runs": runs, "table": table + "\n" + health_lines(runs),
             "figure": None if figure is None else str(figure)}
+
+
+def health_lines(runs: list[dict[str, Any]]) -> str:
+    """Under the table: the sweep's pace and lag, and every run whose health is flagged."""
+    healths = [run["health"] for run in runs if "health" in run]
+    if not healths:
+        return ""
+    rtfs = [h["real_time_factor"] for h in healths if h.get("real_time_factor")]
+    lags = [h["command_lag_ms"][1] for h in healths if h.get("command_lag_ms")]
+    lines = [f"Run health: {len(healths)} repeats, real-time factor {min(rtfs, default=0):.2f}–"
+             f"{max(rtfs, default=0):.2f}×, odometry → command lag p99 ≤ {max(lags, default=0):.0f} ms of sim time, "
+             f"{sum(h['watchdog_trips'] for h in healths)} watchdog trips, "
+             f"{sum(h['stale_commands_refused'] for h in healths)} stale commands refused, "
+             f"{sum(h['frames_skipped'] + h['frames_dropped'] for h in healths)} frames not taken."]
+    for run in runs:
+        problems = run.get("health", {}).get("problems")
+        if problems:
+            lines.append(f"  FLAGGED {run['label']} seed {run['case']['seed']}: {'; '.join(problems)}")
+    return "\n".join(lines)
 
 
 def write_results(path: Path, results: dict[str, Any]) -> None:

@@ -49,16 +49,19 @@ class CommandGate:
     starts again.
 
     Watchdog: the output is zero when the newest accepted command is ``timeout_s`` old on the
-    process clock (sim time under ``--sim-time``) *or* on the wall clock, so a stopped sim clock
-    cannot hold the wheels turning. ``check_period_s`` trips it that much early, so that a loop
-    checking every ``check_period_s`` puts zero on the wire no later than ``timeout_s``.
+    process clock *or*, with ``wall_watchdog``, on the wall clock, so that a stopped clock cannot
+    hold the wheels turning on a robot. In simulation (``wall_watchdog`` off) the wheels stand
+    still while sim time does, and the emulated MCU's own timeout is the backstop.
+    ``check_period_s`` trips it that much early, so that a loop checking every
+    ``check_period_s`` puts zero on the wire no later than ``timeout_s``.
     """
 
     def __init__(self, timeout_s: float = 0.25, check_period_s: float = 0.0,
-                 restart_gap_s: float | None = None) -> None:
+                 restart_gap_s: float | None = None, wall_watchdog: bool = True) -> None:
         self.timeout_s = timeout_s
         self.check_period_s = check_period_s
         self.restart_gap_s = timeout_s if restart_gap_s is None else restart_gap_s
+        self.wall_watchdog = wall_watchdog
         self._sources: dict[str, _SourceState] = {}
         self._command: messages.VelocityCommand | None = None
         self._clock_s = self._wall_s = -math.inf
@@ -81,7 +84,7 @@ class CommandGate:
         """The twist to send at ``clock_s``/``wall_s`` (zero when tripped)."""
         limit = self.timeout_s - self.check_period_s
         clock_age = clock_s - self._clock_s
-        wall_age = wall_s - self._wall_s
+        wall_age = wall_s - self._wall_s if self.wall_watchdog else -math.inf
         age = max(clock_age, wall_age)
         command = self._command
         if command is None or clock_age >= limit or wall_age >= limit:

@@ -61,6 +61,10 @@ class EmulatorConfig:
     hardware_id: str = "retrace-mcu-emulator"
     battery_v: float = 26.0
     max_tx_backlog_bytes: int = 64 * 1024
+    #: The host runs on the emulator's own clock (a simulator drives both on sim time): stamps are
+    #: the tick's time with no sync offset, and Feedback falls on whole multiples of its period,
+    #: so a run's odometry stamps do not depend on when the host happened to connect.
+    clock_is_host_time: bool = False
 
 
 @dataclasses.dataclass
@@ -133,6 +137,8 @@ class McuEmulator:
         self._last_time_reply_s = 0.0
         self._time_offset_s = 0.0
         self._next_feedback_s: float | None = None
+        self._feedback_tick = 0  # clock_is_host_time: index of the next Feedback on its grid
+        self.last_feedback_s: float | None = None  # tick time of the newest Feedback sent
         self._next_imu_s: float | None = None
         self._next_status_s: float | None = None
         self._last_status_key: tuple[bool, bool] | None = None
@@ -206,6 +212,11 @@ class McuEmulator:
             self.configured = False
 
     close = stop
+
+    @property
+    def master_fd(self) -> int | None:
+        """The pty's master end (readable when the host wrote), None once stopped."""
+        return self._master
 
     # ---------------------------------------------------------------- records for tests
     def applied_targets(self) -> list[AppliedTarget]:
@@ -332,6 +343,9 @@ class McuEmulator:
         self._configured_s = now_s
         self._last_time_reply_s = now_s
         self._next_feedback_s = now_s
+        if cfg.clock_is_host_time:
+            self._feedback_tick = math.ceil(round(now_s * cfg.feedback_rate_hz, 6))
+            self._next_feedback_s = self._feedback_tick / cfg.feedback_rate_hz
         self._next_imu_s = now_s if cfg.announce_imu_nmea and cfg.imu_rate_hz > 0 else None
         self._next_status_s = now_s
 
@@ -400,10 +414,16 @@ class McuEmulator:
         if self._next_feedback_s is not None and now_s >= self._next_feedback_s:
             self._send(cfg.feedback_id, self._feedback(now_s).encode())
             self.counts["feedback_sent"] += 1
+            self.last_feedback_s = now_s
             period = 1.0 / cfg.feedback_rate_hz
-            self._next_feedback_s += period
-            if self._next_feedback_s < now_s:  # fell behind: do not burst
-                self._next_feedback_s = now_s + period
+            if cfg.clock_is_host_time:  # on the grid, by index (no float drift); never a burst
+                self._feedback_tick = max(self._feedback_tick + 1,
+                                          math.floor(round(now_s * cfg.feedback_rate_hz, 6)) + 1)
+                self._next_feedback_s = self._feedback_tick / cfg.feedback_rate_hz
+            else:
+                self._next_feedback_s += period
+                if self._next_feedback_s < now_s:  # fell behind: do not burst
+                    self._next_feedback_s = now_s + period
         if self._next_imu_s is not None and now_s >= self._next_imu_s and not f.imu_silent:
             self._send(cfg.imu_id, self._imu(now_s).encode())
             self.counts["imu_sent"] += 1
@@ -421,6 +441,8 @@ class McuEmulator:
                 self._next_status_s = now_s + 1.0 / cfg.status_rate_hz
 
     def _stamp(self, now_s: float) -> jm.Time:
+        if self.config.clock_is_host_time:
+            return jm.Time.from_ns(max(0, round(now_s * 1e9)))
         t_ns = max(0, int((now_s + self._time_offset_s) * 1e9))
         return jm.Time.from_ns(t_ns)
 

@@ -59,6 +59,7 @@ class HostSession:
         self._request_s = -1e18
         self._sync_wall_s = self._sync_clock_s = 0.0
         self.last_feedback_s: float | None = None
+        self.last_feedback_clock_s: float | None = None
         self._drive_id: int | None = None
 
     # ---------------------------------------------------------------- lifecycle
@@ -82,7 +83,7 @@ class HostSession:
         self._by_id.clear()
         self._drive_id = None
         self.mismatches = ()
-        self.last_feedback_s = None
+        self.last_feedback_s = self.last_feedback_clock_s = None
 
     @property
     def synced(self) -> bool:
@@ -113,7 +114,10 @@ class HostSession:
             return self.begin(now_s)
         if self.state == SYNCED:
             last_feedback = self.last_feedback_s if self.last_feedback_s is not None else self._sync_wall_s
-            silent = now_s - last_feedback > cfg.silence_s
+            last_clock = (self.last_feedback_clock_s if self.last_feedback_clock_s is not None
+                          else self._sync_clock_s)
+            # both clocks: a simulation held by lockstep is quiet in wall time, not in its own
+            silent = now_s - last_feedback > cfg.silence_s and clock_s - last_clock > cfg.silence_s
             unsynced = (now_s - self._sync_wall_s > cfg.sync_timeout_s
                         and clock_s - self._sync_clock_s > cfg.sync_timeout_s)
             if silent or unsynced:
@@ -145,7 +149,7 @@ class HostSession:
                 name, _ = self._by_id[tid]
                 if name == jm.FEEDBACK.name:
                     out.messages.append(jm.Feedback.decode(frame.payload))
-                    self.last_feedback_s = now_s
+                    self.last_feedback_s, self.last_feedback_clock_s = now_s, clock_s
                     self.counts["feedback_frames"] += 1
                 elif name == jm.STATUS.name and jm.STATUS.name not in self.mismatches:
                     out.messages.append(jm.Status.decode(frame.payload))

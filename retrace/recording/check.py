@@ -22,6 +22,32 @@ IGNORED_FIELDS = frozenset({"seq"})
 
 
 @dataclasses.dataclass(frozen=True)
+class FrameSchedule:
+    """Where the live planner took the frames it did not take in stamp order: ``late`` (frame
+    stamp → the odometry stamp it was taken after) and ``skipped`` (frame stamps it skipped), from
+    its recorded corrections. A replay sends late frames at the same place and skipped ones not
+    at all, so the replayed planner meets its inputs as the live one did."""
+
+    late: dict[int, int]
+    skipped: frozenset[int]
+
+    @classmethod
+    def from_corrections(cls, payloads: Iterable[bytes]) -> FrameSchedule:
+        late: dict[int, int] = {}
+        skipped: set[int] = set()
+        for payload in payloads:
+            try:
+                c = messages.decode(messages.Correction, payload)
+            except messages.MessageError:
+                continue
+            if c.handling.startswith("skipped"):
+                skipped.add(c.stamp_ns)
+            elif c.late_after_odom_ns:
+                late[c.stamp_ns] = c.late_after_odom_ns
+        return cls(late, frozenset(skipped))
+
+
+@dataclasses.dataclass(frozen=True)
 class Difference:
     """One output that is missing, extra, undecodable or different in some fields."""
 
@@ -54,6 +80,13 @@ class CheckReport:
         return all(self._count(key, "missing") <= self.lost.get(key, 0) for key in {d.key for d in self.differences})
 
     @property
+    def first_difference(self) -> Difference | None:
+        """The earliest (by stamp) output that is not as recorded, other than one lost on the way."""
+        wrong = [d for d in self.differences if d.kind != "missing" or self._count(d.key, "missing") > self.lost.get(
+            d.key, 0)]
+        return min(wrong, key=lambda d: d.stamp_ns) if wrong else None
+
+    @property
     def lost_total(self) -> int:
         """Outputs the planner published that did not arrive (its sequence numbers skip them)."""
         return sum(self.lost.values())
@@ -70,10 +103,23 @@ class CheckReport:
                          f"{counts.get('missing', 0)} missing ({self.lost.get(key, 0)} lost on the way), "
                          f"{counts.get('extra', 0)} extra, "
                          f"{counts.get('undecodable', 0)} undecodable")
+        first = self.first_difference
+        if first is not None:
+            lines.append(f"first difference: {first}; it answers the {_input_of(first.key)} stamped "
+                         f"{first.stamp_ns / 1e9:.3f} s")
         lines += [f"  {d}" for d in self.differences[:limit]]
         if len(self.differences) > limit:
             lines.append(f"  … and {len(self.differences) - limit} more")
         return lines
+
+
+def _input_of(key: str) -> str:
+    """Which input an output key answers (outputs carry their input's stamp)."""
+    if key.endswith("reference"):
+        return "odometry message"
+    if key.endswith("correction"):
+        return "camera frame"
+    return "input"
 
 
 def _equal(a: object, b: object, tolerance: float) -> bool:

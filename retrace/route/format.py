@@ -10,6 +10,7 @@ detected. The manifest records the planner parameters the route was taught with.
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import json
 import math
 import os
@@ -133,6 +134,16 @@ class Route:
     config: PlannerConfig
     keyframes: list[Keyframe]
     warnings: list[str]
+
+    @property
+    def digest(self) -> str:
+        """SHA-256 of what the planner uses: the image settings and every keyframe (pose, stamp,
+        size and image checksum), so two folders with the same route give the same digest."""
+        h = hashlib.sha256(json.dumps(self.config.image_keys(), sort_keys=True).encode())
+        for k in self.keyframes:
+            h.update(f"{k.index} {k.stamp_ns} {k.x_m!r} {k.y_m!r} {k.yaw_rad!r} {k.width} {k.height} "
+                     f"{k.crc32}\n".encode())
+        return h.hexdigest()
 
     @property
     def poses(self) -> np.ndarray:

@@ -14,6 +14,7 @@ from typing import Protocol
 from retrace import messages
 from retrace.bus import keys
 from retrace.bus.session import Bus
+from retrace.core.freshness import StampJumps
 
 
 class Clock(Protocol):
@@ -56,12 +57,25 @@ SILENT_CLOCK_S = 2.0
 MAX_EXTRAPOLATION_NS = 50_000_000
 
 
+#: A sim/clock message further than this from the clock's time (ahead or back) is a jump: a
+#: corrupt or hostile message, or a seek, restart or loop of the simulator or replay.
+MAX_CLOCK_JUMP_NS = 5_000_000_000
+#: A jump is taken only once this many consecutive messages agree with it (a seek or restart
+#: goes on from where it jumped to; a lone absurd stamp does not).
+JUMP_CONFIRMATIONS = 3
+
+
 class SimTime:
     """"Now" between ``sim/clock`` messages: the newest stamp, run on at the clock's real-time
     factor for the wall time since it arrived, at most one clock period (and MAX_EXTRAPOLATION_NS)
     ahead, and never backwards. Without it every stamp a process takes falls on the clock's
     10 ms grid: odometry due every 20 ms was stamped 10 or 30 ms apart one time in five, a
-    6 mm error in the time-indexed reference at 0.6 m/s. Pure: the caller passes the wall times.
+    6 mm error in the time-indexed reference at 0.6 m/s.
+
+    A message more than MAX_CLOCK_JUMP_NS away from the clock is held back until
+    JUMP_CONFIRMATIONS consecutive messages agree with it; a lone absurd stamp (2^62) is
+    rejected and counted in ``jumps_rejected``, instead of freezing time for good. Pure: the caller
+    passes the wall times.
     """
 
     def __init__(self) -> None:
@@ -70,15 +84,33 @@ class SimTime:
         self._rate = 0.0
         self._period_ns = 0
         self._returned_ns = 0
+        self._jumps = StampJumps(MAX_CLOCK_JUMP_NS, JUMP_CONFIRMATIONS)
+
+    @property
+    def jumps_rejected(self) -> int:
+        """Clock messages held back as jumps that nothing confirmed."""
+        return self._jumps.rejected
+
+    @property
+    def jumps_taken(self) -> int:
+        """Confirmed jumps (seeks, restarts, loops)."""
+        return self._jumps.taken_jumps
 
     def on_clock(self, stamp_ns: int, rate: float, received_s: float) -> bool:
-        """Take a clock message that arrived at wall time ``received_s``; False if it is not newer."""
-        if stamp_ns <= self.stamp_ns:  # a clock never runs backwards
+        """Take a clock message that arrived at wall time ``received_s``; False if it is not taken
+        (older than the newest, or a jump not confirmed yet)."""
+        verdict = self._jumps.offer(stamp_ns)
+        if verdict == "hold":
             return False
-        if self.stamp_ns:
+        if verdict == "jump":
+            self._period_ns = 0
+            self._returned_ns = 0  # a confirmed jump back (a restart, a replay loop) is taken
+        elif stamp_ns <= self.stamp_ns:  # a clock never runs backwards
+            return False
+        elif self.stamp_ns:
             self._period_ns = min(stamp_ns - self.stamp_ns, MAX_EXTRAPOLATION_NS)
         self.stamp_ns, self._received_s = stamp_ns, received_s
-        self._rate = rate if rate > 0 else 0.0  # 0 (as fast as possible) or NaN: no run-on
+        self._rate = rate if rate > 0 else 0.0  # 0 (lockstep, as fast as possible) or NaN: no run-on
         return True
 
     def now_ns(self, at_s: float) -> int:
@@ -97,6 +129,8 @@ class BusClock:
 
     def __init__(self, bus: Bus) -> None:
         self._time = SimTime()
+        self._counters = bus.counters
+        self._jumps_logged = 0
         self._cond = threading.Condition()
         self._last_message_s = time.monotonic()
         self._silent_since_s: float | None = None
@@ -113,8 +147,24 @@ class BusClock:
                 else:
                     log.info("sim/clock started at %.3f s", message.stamp_ns / 1e9)
                 self._silent_since_s = None
-            if self._time.on_clock(message.stamp_ns, message.rate, now_s):
+            rejected, taken = self._time.jumps_rejected, self._time.jumps_taken
+            took = self._time.on_clock(message.stamp_ns, message.rate, now_s)
+            if took:
                 self._cond.notify_all()
+            if self._time.jumps_taken > taken:
+                self._counters.add("clock_jumps_taken")
+                log.warning("sim/clock jumped to %.3f s and went on from there (a seek, restart or loop): "
+                            "following it", message.stamp_ns / 1e9)
+            elif not took and abs(message.stamp_ns - self._time.stamp_ns) > MAX_CLOCK_JUMP_NS:
+                self._counters.add("clock_jumps_held")
+                if self._jumps_logged < 5:  # a flood of absurd stamps must not flood the log
+                    self._jumps_logged += 1
+                    log.warning("sim/clock message stamped %.3f s, %+.1f s from the clock at %.3f s: ignored "
+                                "unless the next %d agree with it", message.stamp_ns / 1e9,
+                                (message.stamp_ns - self._time.stamp_ns) / 1e9, self._time.stamp_ns / 1e9,
+                                JUMP_CONFIRMATIONS - 1)
+            if self._time.jumps_rejected > rejected:
+                self._counters.add("clock_jumps_rejected", self._time.jumps_rejected - rejected)
 
     def _note_silence(self, waiting_for_ns: int) -> None:
         now_s = time.monotonic()
@@ -143,14 +193,22 @@ class BusClock:
             return True
 
     def ticks(self, period_s: float, stop: threading.Event) -> Iterator[int]:
-        """Ticks every ``period_s`` of sim time; waits for the clock to start."""
+        """Ticks every ``period_s`` of sim time; waits for the clock to start. A clock that jumps
+        ahead (a seek) or back (a confirmed restart or loop) resynchronises the ticks."""
         period_ns = int(period_s * 1e9)
         if not self.wait_until(1, stop):
             return
         next_ns = self.now_ns()
         while not stop.is_set():
-            if not self.wait_until(next_ns, stop):
-                return
+            with self._cond:
+                while self._time.stamp_ns < next_ns:  # message stamps, not the run-on
+                    if stop.is_set():
+                        return
+                    if next_ns - self._time.stamp_ns > MAX_CLOCK_JUMP_NS + period_ns:
+                        next_ns = self._time.stamp_ns  # the clock went back: tick from where it is
+                        break
+                    self._cond.wait(0.05)
+                    self._note_silence(next_ns)
             now = self.now_ns()
             yield now
             next_ns += period_ns

@@ -14,6 +14,7 @@ import signal
 import socket
 import threading
 import time
+from collections.abc import Callable
 from types import FrameType
 
 from retrace import messages
@@ -75,10 +76,12 @@ class ProcessRuntime:
         self.state = "starting"
         self.info: dict[str, str] = {}
         self.started_ns = time.time_ns()
-        self.bus = Bus(args.robot, bus_config_from_args(args))
+        self.bus = Bus(args.robot, bus_config_from_args(args), lossless=bool(args.sim_time))
         self.keys = self.bus.keys
         self.counters = self.bus.counters
-        self.clock: Clock = BusClock(self.bus) if args.sim_time else WallClock()
+        self.sim_time = bool(args.sim_time)
+        self.clock: Clock = BusClock(self.bus) if self.sim_time else WallClock()
+        self._close_hooks: list[Callable[[], None]] = []
         self.bus.serve(
             self.keys.service(self.kind, self.name, self.bus.instance, "status"), self._on_status
         )
@@ -125,10 +128,20 @@ class ProcessRuntime:
         """Ask every loop of this process to end."""
         self.stop_event.set()
 
+    def on_close(self, hook: Callable[[], None]) -> None:
+        """Run ``hook`` (last registered first) just before the session closes."""
+        self._close_hooks.append(hook)
+
     def close(self) -> None:
-        """Withdraw the liveliness token and close the session."""
+        """Run the close hooks, withdraw the liveliness token and close the session."""
         self.state = "stopped"
         self.stop_event.set()
+        for hook in reversed(self._close_hooks):
+            try:
+                hook()
+            except Exception as exc:  # a hook must not keep the session open
+                self.log.warning("on close: %s", exc)
+        self._close_hooks.clear()
         self.bus.close()
         self.log.info("stopped")
 

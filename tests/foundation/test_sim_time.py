@@ -55,8 +55,31 @@ def test_an_as_fast_as_possible_clock_and_a_seek_are_not_run_on() -> None:
     clock = _clock(rate=0.0)  # --rate 0: no wall-time relation to extrapolate with
     assert clock.now_ns(101.0) == 1_010 * MS
     clock = _clock(rate=1.0)
-    clock.on_clock(60_000 * MS, 1.0, 100.0)  # a replay seek one minute ahead
-    assert clock.now_ns(200.0) == 60_000 * MS + MAX_EXTRAPOLATION_NS
+    for i in range(3):  # a replay seek one minute ahead, which the next messages go on from
+        clock.on_clock(60_000 * MS + i * 10 * MS, 1.0, 100.0 + i * 0.01)
+    assert clock.stamp_ns == 60_020 * MS
+    assert clock.now_ns(200.0) == 60_020 * MS  # no run-on across a jump
+
+
+def test_a_lone_absurd_clock_message_is_ignored_and_does_not_freeze_time() -> None:
+    clock = _clock(rate=0.0)
+    assert not clock.on_clock(2**62, 0.0, 100.001)
+    assert clock.now_ns(100.002) == 1_010 * MS
+    assert clock.on_clock(1_020 * MS, 0.0, 100.01)  # time goes on
+    assert clock.now_ns(100.02) == 1_020 * MS and clock.jumps_rejected == 1
+
+
+def test_a_clock_that_restarts_is_followed_once_the_next_messages_agree() -> None:
+    clock = _clock(rate=0.0)
+    clock.on_clock(90_000 * MS, 0.0, 100.0)
+    assert clock.stamp_ns == 1_010 * MS  # one message: not yet
+    assert clock.on_clock(1_020 * MS, 0.0, 100.01)
+    for i in range(3):  # the simulator restarted at 1 s
+        clock.on_clock(1_000 * MS + i * 10 * MS, 0.0, 101.0 + i)
+    assert clock.stamp_ns == 1_020 * MS  # within 5 s: an ordinary late message, never backwards
+    for i in range(3):
+        clock.on_clock(500_000 * MS + i * 10 * MS, 0.0, 102.0 + i)
+    assert clock.stamp_ns == 500_020 * MS and clock.jumps_taken == 1
 
 
 def test_a_bus_clock_runs_on_between_real_clock_messages_and_says_when_they_stop(
@@ -78,3 +101,16 @@ def test_a_bus_clock_runs_on_between_real_clock_messages_and_says_when_they_stop
         assert wait_for(lambda: "sim/clock is back" in caplog.text, 10.0)
     assert "no sim/clock message for" in caplog.text
     assert caplog.text.count("no sim/clock message for") == 1
+
+
+def test_a_bus_clock_ignores_a_clock_message_from_the_far_future_and_counts_it(bus) -> None:
+    clock = BusClock(bus)
+    pub = bus.publisher(keys.SIM_CLOCK, messages.Clock)
+    assert wait_for(lambda: (pub.put(messages.Clock(pub.next_seq(), 1_000 * MS, "", rate=0.0)),
+                             clock.now_ns() > 0)[1], 10.0)
+    pub.put(messages.Clock(pub.next_seq(), 2**62, "", rate=0.0))
+    pub.put(messages.Clock(pub.next_seq(), 1_010 * MS, "", rate=0.0))
+    assert wait_for(lambda: clock.now_ns() == 1_010 * MS, 10.0)
+    stop = threading.Event()
+    assert clock.wait_until(1_010 * MS, stop)
+    assert wait_for(lambda: bus.counters["clock_jumps_held"] == 1 and bus.counters["clock_jumps_rejected"] == 1, 5.0)

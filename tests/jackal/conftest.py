@@ -43,8 +43,10 @@ def emulators(tmp_path: Path) -> Iterator[Callable[..., McuEmulator]]:
 class CommandStream:
     """Publishes VelocityCommand at 50 Hz from a thread; ``set`` changes it, ``pause`` stops it."""
 
-    def __init__(self, bus: Bus, source: str = "test", rate_hz: float = 50.0) -> None:
+    def __init__(self, bus: Bus, source: str = "test", rate_hz: float = 50.0,
+                 stamp: Callable[[], int] = time.time_ns) -> None:
         self.pub = bus.publisher(keys.CMD_VEL, messages.VelocityCommand, command=True)
+        self.stamp = stamp  # commands carry the robot's clock
         self.source, self.period_s = source, 1.0 / rate_hz
         self.vx_mps = self.omega_radps = 0.0
         self.last_publish_s = 0.0
@@ -71,7 +73,7 @@ class CommandStream:
                 with self._lock:
                     if self._running.is_set():
                         self.pub.put(messages.VelocityCommand(
-                            self.pub.next_seq(), time.time_ns(), "", self.vx_mps, self.omega_radps,
+                            self.pub.next_seq(), self.stamp(), "", self.vx_mps, self.omega_radps,
                             self.source))
                         self.last_publish_s = time.monotonic()
                 next_t += self.period_s

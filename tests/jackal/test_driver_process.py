@@ -306,12 +306,14 @@ class SimClock:
         self.thread.join(2)
 
 
-def test_sim_time_watchdog_on_either_clock(emulators, processes, bus, tmp_path):
-    """Under --sim-time the watchdog counts sim time (fast sim → zero sooner in wall time), and a
-    sim clock that stops (the simulator died) still gets zeros after 0.25 s of wall time."""
+def test_sim_time_watchdog_counts_sim_time_and_commands_carry_it(emulators, processes, bus, driver_view, tmp_path):
+    """Under --sim-time the watchdog counts sim time: a fast sim zeroes the wheels sooner in wall
+    time, and a sim clock held still (a lockstep simulator waiting for the driver) does not trip
+    it, for the simulated robot stands still with its clock (its MCU's own timeout is the
+    backstop). Commands must carry the sim clock: wall-clock stamps are refused as from the future."""
     emu = emulators(ODD_IDS)
     clock = SimClock(bus, rate=4.0)
-    commands = CommandStream(bus, rate_hz=200.0)  # 50 Hz of sim time, as a sim-driven controller
+    commands = CommandStream(bus, rate_hz=200.0, stamp=lambda: clock.sim_ns)  # 50 Hz of sim time
     try:
         start_driver(processes, tmp_path / "jackal", "--sim-time")
         wait_driving(emu, commands, 0.5)
@@ -320,19 +322,19 @@ def test_sim_time_watchdog_on_either_clock(emulators, processes, bus, tmp_path):
         fast = next(a.time_s for a in drives_after(emu, t_last) if a.left_radps == 0.0) - t_last
         assert fast < 0.2  # 0.25 s of sim time at 4× is about 60 ms of wall time
         wait_driving(emu, commands, 0.5)
-        clock.running.clear()  # the simulator dies: its clock and its commands stop together
+        clock.running.clear()  # the clock holds (lockstep): no sim time passes, no trip
         t_last = commands.pause()
-        assert wait_for(lambda: any(a.left_radps == 0.0 for a in drives_after(emu, t_last)), 3)
-        dead = next(a.time_s for a in drives_after(emu, t_last) if a.left_radps == 0.0) - t_last
-        print(f"sim-time watchdog: fast sim {fast:.3f} s, dead sim {dead:.3f} s (wall)")
-        assert WATCHDOG_S - 0.05 < dead < WATCHDOG_S + 0.25, dead  # generous: a loaded machine
-        # zeros keep streaming on the wall clock with the sim clock stopped (50 Hz nominal; a
-        # loaded CI machine can starve the driver for a while, so wait for them, not a rate)
-        def zeros_after_trip() -> list:
-            return [a for a in drives_after(emu, t_last + dead)
-                    if a.reason == "drive" and a.left_radps == 0.0 and a.right_radps == 0.0]
-        assert wait_for(lambda: len(zeros_after_trip()) >= 15, 5), len(zeros_after_trip())
-        assert all(a.left_radps == 0.0 for a in drives_after(emu, t_last + dead))
+        time.sleep(0.6)
+        assert not [a for a in drives_after(emu, t_last) if a.reason == "drive" and a.left_radps == 0.0]
+        clock.running.set()  # time moves again: 0.25 s of it later, zero
+        assert wait_for(lambda: any(a.reason == "drive" and a.left_radps == 0.0
+                                    for a in drives_after(emu, t_last + 0.6)), 3)
+        wall = CommandStream(bus, source="wall", rate_hz=50.0)  # stamped on the wall clock: refused
+        try:
+            wall.set(0.5)
+            assert wait_for(lambda: driver_view.counters().get("future_commands_refused", 0) > 10, 10)
+        finally:
+            wall.close()
     finally:
         commands.close()
         clock.close()

@@ -134,10 +134,11 @@ def test_repeat_publishes_references_corrections_and_goes_lost_on_garbage(proces
     assert corrections and len(corrections[-1].keyframe_indices) == 9
     # The camera now shows noise (and a frame of the wrong size): the planner must stop.
     rng = np.random.default_rng(0)
-    for attempt in range(40):  # latest-only: resend until the planner has seen it
-        feeder.image(stamp + 2 + attempt, np.zeros((50, 50, 3), np.uint8))
-        if wait_for(lambda: "differs from the route's" in processes.log_of(proc), 0.25):
-            break
+    feeder.image(stamp + 2, np.zeros((50, 50, 3), np.uint8))
+    for _ in range(8):  # the frame is taken once odometry its reorder window (0.1 s) later has come
+        stamp += 20_000_000
+        feeder.odometry(stamp, 1.5)
+    assert wait_for(lambda: "differs from the route's" in processes.log_of(proc), 10)
     assert "50x50 differs from the route's 160x120: rejected" in processes.log_of(proc)
     for k in range(250, 500):
         stamp += 20_000_000

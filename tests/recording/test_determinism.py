@@ -5,22 +5,22 @@ on stamps), and a planner with a different route must be caught."""
 
 from __future__ import annotations
 
-import itertools
 import os
 import re
 import signal
 import subprocess
 import sys
+import time
 
 import pytest
 
-from retrace import messages
 from retrace.core.planner_config import PlannerConfig
 from retrace.recording.reader import RecordingReader
 from retrace.route.format import RouteWriter
 from tests.conftest import wait_for
 from tests.recording.recording_helpers import process_state
 from tests.recording.repeat_feed import load_frames
+from tests.support.load import cpu_hogs
 
 pytestmark = pytest.mark.slow
 FEED = os.path.join(os.path.dirname(__file__), "repeat_feed.py")
@@ -44,33 +44,18 @@ def check_counts(log: str) -> dict[str, int]:
     return totals
 
 
-def live_anomalies(recorded) -> list[str]:
-    """Where the live planner did not process in stamp order: a correction published before the
-    reference of an earlier-stamped odometry message, or a frame it never answered."""
-    outputs = [(m.topic.rsplit("/", 1)[-1], messages.decode_any(m.data).stamp_ns) for m in recorded
-               if m.topic.endswith(("planner/reference", "planner/correction"))]
-    found = [f"correction @{a[1]} before reference @{b[1]}" for a, b in itertools.pairwise(outputs)
-             if a[0] == "correction" and b[0] == "reference" and b[1] < a[1]]
-    answered = {stamp for kind, stamp in outputs if kind == "correction"}
-    frames = [m.publish_time_ns for m in recorded if m.topic.endswith("camera/image")]
-    first = min(answered, default=0)
-    found += [f"frame @{f} never answered (dropped from a full frame queue)"
-              for f in frames if f > first and f not in answered]
-    return found
-
-
-# Was flaky (about one run in four on a loaded 2-core machine, ~1e-6 m apart from one early
-# correction on): zenoh-python called the planner's odometry and frame callbacks from two
-# threads, so a frame could be handled after odometry sent behind it. The planner now takes
-# both on the receiving thread, in arrival order (Bus.subscribe(in_arrival_order=True)).
 def test_replay_into_planner_recomputes_the_recorded_outputs(processes, bus, bus_env, tmp_path):
+    """A live repeat, fed while two CPU hogs compete for the machine; `retrace replay --check`
+    starts the planner the recording names and recomputes every output exactly."""
     route = teach_route(tmp_path / "route")
     out = tmp_path / "repeat.mcap"
     recorder = processes.start("record", "odom", "camera/image", "planner/**", "-o", str(out))
     planner = processes.start("repeat", str(route), "--name", "live")
     assert wait_for(lambda: process_state(bus, "recorder") == "recording", 20), processes.log_of(recorder)
     assert wait_for(lambda: process_state(bus, "planner") not in (None, "starting"), 30), processes.log_of(planner)
-    subprocess.run([sys.executable, FEED, "--seconds", "3"], env={**os.environ, **bus_env}, check=True, timeout=60)
+    with cpu_hogs(2):
+        subprocess.run([sys.executable, FEED, "--seconds", "3"], env={**os.environ, **bus_env}, check=True,
+                       timeout=60)
     planner.send_signal(signal.SIGTERM)
     assert planner.wait(20) == 0, processes.log_of(planner)
     recorder.send_signal(signal.SIGINT)
@@ -78,32 +63,52 @@ def test_replay_into_planner_recomputes_the_recorded_outputs(processes, bus, bus
     recorded = list(RecordingReader(out).messages())
     refs = [m for m in recorded if m.topic.endswith("planner/reference")]
     corrections = [m for m in recorded if m.topic.endswith("planner/correction")]
-    assert len(refs) >= 100 and len(corrections) >= 30, processes.log_of(planner)
+    odometry = [m for m in recorded if m.topic.endswith("/odom")]
+    # a loaded machine slows the feed down, and the live planner's references go out DROP on the
+    # wall clock (a command stream): most, not all, reach the recorder
+    assert len(odometry) >= 20 and len(refs) >= 0.5 * len(odometry) and corrections, processes.log_of(planner)
+    assert any(m.topic.endswith("planner/setup") for m in recorded)
 
-    fresh = processes.start("repeat", str(route), "--name", "replayed")
-    replay = processes.start("replay", str(out), "--check", "--wait-for", "odom", "--wait-for", "camera/image")
+    replay = processes.start("replay", str(out), "--check")
     rc = replay.wait(120)
     log = processes.log_of(replay)
-    if rc != 0:
-        anomalies = live_anomalies(recorded)
-        if anomalies:  # the replay is right to differ: the live planner broke its own contract
-            pytest.xfail("live `retrace repeat` did not handle its inputs in stamp order: " + "; ".join(anomalies))
-    # Every recomputed output equals the recorded one. The planner publishes references with
-    # congestion control DROP (a command stream), so on a loaded machine one may not arrive: the
-    # check counts those by the gaps in their sequence numbers and does not fail on them.
+    assert "checking a planner started on" in log, log
     counts = check_counts(log)
     assert counts["differ"] == 0 and counts["extra"] == 0 and counts["undecodable"] == 0, log
-    assert counts["missing"] <= counts["lost"] and counts["missing"] <= 10, log
-    assert counts["compared"] >= len(refs) + len(corrections) - counts["missing"], log
-    assert rc == 0, log
-    fresh.send_signal(signal.SIGTERM)
-    fresh.wait(20)
+    # the live planner's references go out DROP on the wall clock: a few may not have reached the
+    # recorder; the replayed planner (sim time) loses nothing, so every recorded one is compared
+    assert counts["missing"] == 0, log
+    assert counts["compared"] == len(refs) + len(corrections), log
+    assert "check: identical" in log and rc == 0, log
 
     # The regression tool catches a changed planner: a route shifted by one keyframe.
     shifted = teach_route(tmp_path / "shifted", skip=1)
     other = processes.start("repeat", str(shifted), "--name", "changed")
-    replay = processes.start("replay", str(out), "--check", "--wait-for", "odom", "--wait-for", "camera/image",
-                             "--check-timeout", "1")
+    assert wait_for(lambda: process_state(bus, "planner") not in (None, "starting"), 30), processes.log_of(other)
+    replay = processes.start("replay", str(out), "--check", "--planner", "running", "--check-timeout", "1")
     assert replay.wait(120) == 1, processes.log_of(replay)
-    assert "differ" in processes.log_of(replay)
+    log = processes.log_of(replay)
+    assert "differ" in log and "first difference: planner/" in log and "NOT the recorded route" in log, log
     other.send_signal(signal.SIGTERM)
+
+
+def test_a_recording_whose_route_moved_or_changed_is_refused_with_a_reason(processes, bus, tmp_path):
+    route = teach_route(tmp_path / "route")
+    out = tmp_path / "repeat.mcap"
+    recorder = processes.start("record", "odom", "camera/image", "planner/**", "-o", str(out))
+    planner = processes.start("repeat", str(route), "--name", "live")
+    assert wait_for(lambda: process_state(bus, "recorder") == "recording", 20), processes.log_of(recorder)
+    assert wait_for(lambda: process_state(bus, "planner") not in (None, "starting"), 30), processes.log_of(planner)
+    time.sleep(2.5)  # a planner/setup message is recorded
+    for proc, sig in ((planner, signal.SIGTERM), (recorder, signal.SIGINT)):
+        proc.send_signal(sig)
+        assert proc.wait(20) == 0
+    moved = tmp_path / "moved"
+    route.rename(moved)
+    replay = processes.start("replay", str(out), "--check")
+    assert replay.wait(60) == 2
+    log = processes.log_of(replay)
+    assert "give the folder with --route DIR" in log and "Traceback" not in log, log
+    teach_route(route, skip=2)  # another route where the recorded one was
+    replay = processes.start("replay", str(out), "--check")
+    assert replay.wait(60) == 2 and "is not the route the recording was made with" in processes.log_of(replay)

@@ -92,6 +92,7 @@ class RepeatLocaliser:
             maxlen=config.sequence_frames)
         self.recent_headings: collections.deque[float] = collections.deque(maxlen=config.sequence_frames)
         self.rejected: collections.Counter[str] = collections.Counter()
+        self.ignored = ""  # why the last frame gave no correction ("" if it did)
         self._held: ReferenceSample | None = None
         self.offset_noise = offset_filter.OffsetNoise(
             config.scene_depth_m, math.radians(config.image_noise_deg), config.skid_m_per_rt_s,
@@ -254,20 +255,29 @@ class RepeatLocaliser:
 
     # ------------------------------------------------------------------ images
     def on_image(self, stamp_ns: int, image: np.ndarray) -> CorrectionResult | None:
-        """Use one preprocessed camera frame; the correction made (None if none was possible)."""
+        """Use one preprocessed camera frame; the correction made (None if none was possible:
+        ``ignored`` then says why)."""
+        self.ignored = ""
         if self.image_stamp_ns is not None and stamp_ns <= self.image_stamp_ns:
             self.rejected["image_out_of_order"] += 1
+            self.ignored = "out of order"
             return None
         if image.shape != (self.bank.height, self.bank.width) or not np.all(np.isfinite(image)):
             self.rejected["image_bad_shape"] += 1
+            self.ignored = "bad shape"
             return None
         self.frame_interval_s = 0.0 if self.image_stamp_ns is None else (stamp_ns - self.image_stamp_ns) * 1e-9
         self.image_stamp_ns = stamp_ns
         if self.odom is None or self.state == FINISHED:
+            self.ignored = "no odometry yet" if self.odom is None else "route finished"
             return None
         if self.state == IDLE:
-            return self._start(stamp_ns, image)
+            result = self._start(stamp_ns, image)
+            if result is None:
+                self.ignored = self.reason
+            return result
         if self.state == LOST and not self.reason.startswith(("camera", "images")):
+            self.ignored = f"lost: {self.reason}"
             return None
         return self._correct(stamp_ns, image)
 

@@ -34,5 +34,9 @@ class FrameDelay(Generic[Frame]):
             out.append(self._held.popleft())
         return out
 
+    def next_due_ns(self) -> int | None:
+        """When the oldest held frame is due, None if none is held."""
+        return self._held[0][1] + self.latency_ns if self._held else None
+
     def __len__(self) -> int:
         return len(self._held)

@@ -8,26 +8,34 @@ truth's stamp — run it with ``--sim-time`` so it ticks on the simulator's cloc
 output size. A frame that cannot be produced or encoded is counted and skipped.
 ``--latency-ms`` is the camera's capture-to-read delay: real frames are stamped that much before
 they are read; simulated ones are held that long before they are published (see ``latency``).
+
+The simulated camera takes its frames at fixed sim times (``retrace.sim.schedule``: every
+1/``--rate-hz`` s, on the simulator's ground-truth stamps) from the ground truth of exactly that
+time, and tells a lockstep simulator (``sim/pace``) to hold there until the frame is out: its
+frames are the same whatever the machine's load.
 """
 
 from __future__ import annotations
 
 import argparse
+from collections.abc import Callable
+
+import numpy as np
 
 from retrace import messages
 from retrace.bus import keys
 from retrace.processes.camera.encoding import FrameError, encode_frame, to_size
 from retrace.processes.camera.latency import FrameDelay
 from retrace.processes.camera.sources import CaptureSource, FolderSource, FrameSource, SimSource, parse_source
+from retrace.runtime.pace import PaceReporter
 from retrace.runtime.process import ProcessRuntime, add_process_arguments
 from retrace.sim.appearance import Appearance
 from retrace.sim.renderer import CameraParams
+from retrace.sim.schedule import GROUND_TRUTH_PERIOD_NS, first_frame_index, frame_time_ns
 from retrace.sim.world import WorldError, load_world
 
 #: Largest --latency-ms accepted (a camera slower than this is broken, not late).
 MAX_LATENCY_MS = 1000.0
-#: Tick of the simulated camera while it holds frames (the latency's resolution).
-RELEASE_PERIOD_S = 0.01
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -82,6 +90,11 @@ def main(argv: list[str] | None = None) -> int:
         kind, _ = parse_source(args.source)
     except ValueError as exc:
         raise SystemExit(f"retrace camera: {exc}") from None
+    if kind == "sim" and not args.sim_time:
+        raise SystemExit("retrace camera: --source sim runs on the simulator's clock: add --sim-time")
+    if kind == "sim" and args.rate_hz > 1e9 / GROUND_TRUTH_PERIOD_NS:
+        raise SystemExit(f"retrace camera: the simulated camera runs at most at the ground truth's "
+                         f"{1e9 / GROUND_TRUTH_PERIOD_NS:.0f} Hz")
     runtime = ProcessRuntime("camera", args)
     try:
         source = _make_source(args, runtime)
@@ -92,50 +105,78 @@ def main(argv: list[str] | None = None) -> int:
     runtime.info.update({"source": args.source, "size": f"{args.width}x{args.height}", "encoding": args.encoding})
     image_pub = runtime.bus.publisher(keys.CAMERA_IMAGE, messages.Image)
     latency_ns = round(args.latency_ms * 1e6)
-    simulated = kind == "sim"
-    held: FrameDelay[bytes] | None = FrameDelay(latency_ns) if simulated and latency_ns else None
-    frame_period_ns = round(1e9 / args.rate_hz)
-    # Held frames go out on a finer tick than the frame rate, so the latency is kept to 10 ms.
-    tick_s = 1.0 / args.rate_hz if held is None else min(1.0 / args.rate_hz, RELEASE_PERIOD_S)
-    next_grab_ns: int | None = None
 
-    def publish(data: bytes, stamp_ns: int) -> None:
+    def publish(data: bytes, stamp_ns: int) -> bool:
         try:
             image_pub.put(messages.Image(image_pub.next_seq(), stamp_ns, "camera", args.width, args.height,
                                          args.encoding, data))
         except messages.MessageError as exc:
             runtime.counters.add("bad_frame")
             runtime.log.warning("frame dropped: %s", exc)
-            return
+            return False
         runtime.counters.add("frames")
+        return True
+
+    def encoded(frame: np.ndarray) -> bytes | None:
+        try:
+            return encode_frame(to_size(frame, args.width, args.height), args.encoding, args.jpeg_quality)
+        except FrameError as exc:
+            runtime.counters.add("bad_frame")
+            runtime.log.warning("frame dropped: %s", exc)
+            return None
 
     runtime.state = "running"
     try:
-        for now_ns in runtime.clock.ticks(tick_s, runtime.stop_event):
-            if held is not None:
-                for data, stamp_ns in held.ready(now_ns):
-                    publish(data, stamp_ns)
-                if next_grab_ns is not None and now_ns < next_grab_ns:
+        if isinstance(source, SimSource):
+            _run_simulated(runtime, source, round(1e9 / args.rate_hz), latency_ns, encoded, publish)
+        else:
+            for now_ns in runtime.clock.ticks(1.0 / args.rate_hz, runtime.stop_event):
+                grabbed = source.grab(now_ns)
+                if grabbed is None:
+                    runtime.counters.add("no_frame")
                     continue
-                if next_grab_ns is None or now_ns - next_grab_ns > frame_period_ns:  # first, or far behind
-                    next_grab_ns = now_ns
-                next_grab_ns += frame_period_ns
-            grabbed = source.grab(now_ns)
-            if grabbed is None:
-                runtime.counters.add("no_frame")
-                continue
-            frame, stamp_ns = grabbed
-            try:
-                data = encode_frame(to_size(frame, args.width, args.height), args.encoding, args.jpeg_quality)
-            except FrameError as exc:
-                runtime.counters.add("bad_frame")
-                runtime.log.warning("frame dropped: %s", exc)
-                continue
-            if held is not None:
-                held.push(data, stamp_ns)  # the pose it shows; out when the latency has passed
-            else:
-                publish(data, stamp_ns if simulated else stamp_ns - latency_ns)
+                data = encoded(grabbed[0])
+                if data is not None:
+                    publish(data, grabbed[1] - latency_ns)  # read ``latency`` after it was taken
     finally:
         source.close()
         runtime.close()
     return 0
+
+
+def _run_simulated(runtime: ProcessRuntime, source: SimSource, period_ns: int, latency_ns: int,
+                   encoded: Callable[[np.ndarray], bytes | None], publish: Callable[[bytes, int], bool]) -> None:
+    """Frames at their sim times from the ground truth of that time, held ``latency_ns`` before
+    they go out; a lockstep simulator is told to hold at each frame (and release) time."""
+    stop = runtime.stop_event
+    # Held at 0 until the clock says where sim time is, so a lockstep simulator cannot pass the
+    # first frame's time before the camera knows it
+    pace = PaceReporter(runtime, sent_key=keys.CAMERA_IMAGE, hold_ns=0)
+    held: FrameDelay[bytes] = FrameDelay(latency_ns)
+    if not runtime.clock.wait_until(1, stop):
+        return
+    index = first_frame_index(runtime.now_ns(), period_ns)
+    pace.update(hold_ns=frame_time_ns(index, period_ns))
+    while not stop.is_set():
+        due_ns = frame_time_ns(index, period_ns)
+        release_ns = held.next_due_ns()
+        if release_ns is not None and release_ns <= due_ns:  # a held frame goes out first
+            if runtime.clock.wait_until(release_ns, stop):
+                for data, stamp_ns in held.ready(release_ns):
+                    if publish(data, stamp_ns):
+                        pace.update(sent_ns=stamp_ns)
+                pace.update(hold_ns=min(due_ns, held.next_due_ns() or due_ns))
+            continue
+        truth = source.wait_truth(due_ns, 0.1)
+        if truth is None:
+            continue
+        if truth.stamp_ns > due_ns + GROUND_TRUTH_PERIOD_NS:  # the simulator ran on without us
+            runtime.counters.add("frames_late")
+        data = encoded(source.render(truth))
+        index = max(index + 1, first_frame_index(truth.stamp_ns + 1, period_ns))
+        next_ns = frame_time_ns(index, period_ns)
+        if data is not None and latency_ns:
+            held.push(data, truth.stamp_ns)  # the pose it shows; out when the latency has passed
+        elif data is not None and publish(data, truth.stamp_ns):
+            pace.update(sent_ns=truth.stamp_ns)
+        pace.update(hold_ns=min(next_ns, held.next_due_ns() or next_ns))

@@ -52,10 +52,23 @@ class SimSource:
             self._last = newest
         if self._last is None:
             return None
-        gt = self._last
+        return self.render(self._last), self._last.stamp_ns
+
+    def wait_truth(self, min_stamp_ns: int, timeout_s: float) -> messages.GroundTruth | None:
+        """The newest ground truth once one stamped ``min_stamp_ns`` or later has come (None if
+        none came within ``timeout_s``): what the simulator showed at a frame's time."""
+        if self._last is not None and self._last.stamp_ns >= min_stamp_ns:
+            return self._last
+        newest = self.truth.take(timeout_s)
+        if newest is not None:
+            self._last = newest
+        return self._last if self._last is not None and self._last.stamp_ns >= min_stamp_ns else None
+
+    def render(self, gt: messages.GroundTruth) -> np.ndarray:
+        """The frame the camera sees from ground truth ``gt`` (the next frame's appearance)."""
         frame_appearance = self.appearance.frame(self._index, gt.stamp_ns / 1e9)
         self._index += 1
-        return render(self.world, (gt.x_m, gt.y_m, gt.yaw_rad), self.camera, frame_appearance), gt.stamp_ns
+        return render(self.world, (gt.x_m, gt.y_m, gt.yaw_rad), self.camera, frame_appearance)
 
     def close(self) -> None:
         """Nothing to release."""

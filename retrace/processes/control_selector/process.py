@@ -13,6 +13,12 @@ the controller selected but *stalled*, forwarding again only once it publishes a
 twist_mux treats a timed-out input), so a hiccup stops the robot without ending the run. The
 driver's own watchdog is the last line. ``control/active`` is published on every change and
 once a second.
+
+Freshness by stamp: a command stamped more than ``--max-command-age-s`` before the robot's clock
+(or ``--max-command-ahead-s`` after it) is refused and counted, so a command held up on a link that
+was down is never forwarded. Timeouts run on the process clock (sim time under ``--sim-time``:
+a simulation held by lockstep is not "silent"). Each controller's stream has its own latest-only
+queue, so a flood on one key cannot push another's commands out.
 """
 
 from __future__ import annotations
@@ -20,16 +26,22 @@ from __future__ import annotations
 import argparse
 import threading
 import time
+from collections.abc import Callable
 
 from retrace import messages
 from retrace.bus import keys
 from retrace.bus.keys import parse_liveliness
+from retrace.core.freshness import stamp_problem
 from retrace.processes.controller.requests import request_params
+from retrace.runtime.inputs import Inputs, QueuePolicy
+from retrace.runtime.pace import PaceReporter
 from retrace.runtime.process import ProcessRuntime, add_process_arguments
 
 KIND = "control_selector"
 #: A candidate that has not published for this long is "alive but silent" and not selectable.
 SELECTABLE_SILENCE_S = 0.5
+#: Controllers' streams the selector keeps apart (cmd_vel/<name>); more are refused and counted.
+MAX_CANDIDATES = 32
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -41,6 +53,10 @@ def build_parser() -> argparse.ArgumentParser:
                         help="select this controller as soon as it is alive and publishing")
     parser.add_argument("--input-timeout-s", type=float, default=0.1,
                         help="the active controller silent this long counts as lost (default 0.1 s)")
+    parser.add_argument("--max-command-age-s", type=float, default=0.2,
+                        help="refuse a command stamped longer than this before the robot's clock (default 0.2 s)")
+    parser.add_argument("--max-command-ahead-s", type=float, default=0.05,
+                        help="refuse a command stamped longer than this after the robot's clock (default 0.05 s)")
     add_process_arguments(parser, default_name="control_selector")
     return parser
 
@@ -49,8 +65,13 @@ class Selector:
     """Active controller, live controllers, last command times; the forwarding and switching rules."""
 
     def __init__(self, runtime: ProcessRuntime, fallback: list[str], input_timeout_s: float,
-                 initial: str = "") -> None:
+                 initial: str = "", max_age_s: float = 0.2, max_ahead_s: float = 0.05) -> None:
         self.runtime, self.log = runtime, runtime.log
+        # seconds on the process clock: sim time under --sim-time, monotonic wall time otherwise
+        self.clock_s: Callable[[], float] = ((lambda: runtime.now_ns() / 1e9) if runtime.sim_time
+                                             else time.monotonic)
+        self.max_age_ns, self.max_ahead_ns = round(max_age_s * 1e9), round(max_ahead_s * 1e9)
+        self._refusal_logged_at: dict[str, float] = {}
         self.fallback, self.timeout_s, self.initial = fallback, input_timeout_s, initial
         self.lock = threading.Lock()
         self.active: str | None = None
@@ -68,8 +89,17 @@ class Selector:
     # ------------------------------------------------------------------ bus callbacks
     def on_command(self, message: messages.VelocityCommand, key: str) -> None:
         name = key.rsplit("/", 1)[-1]
+        problem = stamp_problem(message.stamp_ns, self.runtime.now_ns(), self.max_age_ns, self.max_ahead_ns)
+        if problem is not None:
+            counter, why = problem
+            self.runtime.counters.add(f"{counter}_commands_refused")
+            now = time.monotonic()
+            if now - self._refusal_logged_at.get(counter, -1e9) > 1.0:  # a line a second per kind
+                self._refusal_logged_at[counter] = now
+                self.log.warning("refused a command from %s: %s", name, why)
+            return
         with self.lock:
-            self.last_rx[name] = time.monotonic()
+            self.last_rx[name] = self.clock_s()
             self.last_cmd[name] = message
             if name == self.active:
                 if self.stalled:
@@ -123,7 +153,7 @@ class Selector:
         return sorted(name for name, ids in self.alive.items() if ids)
 
     def _fresh(self, name: str, within_s: float) -> bool:
-        return time.monotonic() - self.last_rx.get(name, -1e9) <= within_s
+        return self.clock_s() - self.last_rx.get(name, -1e9) <= within_s
 
     def _selectable_problem(self, name: str) -> str | None:
         if name == "none":
@@ -147,7 +177,7 @@ class Selector:
     def _switch(self, name: str | None, reason: str) -> None:
         previous, self.active, self.reason = self.active, name, reason
         self.stalled = False
-        self.active_since = time.monotonic()
+        self.active_since = self.clock_s()
         if name is None:  # explicit zero first; the driver's watchdog is the last line
             self._send_zero()
         elif name != previous and self._fresh(name, self.timeout_s) and name in self.last_cmd:
@@ -178,7 +208,7 @@ class Selector:
         with self.lock:
             if self.active is not None:
                 since = max(self.last_rx.get(self.active, -1e9), self.active_since)
-                silent_s = time.monotonic() - since
+                silent_s = self.clock_s() - since
                 if silent_s > self.timeout_s and not self.stalled:
                     lost = self.active
                     fallback = self._fallback_for(lost)
@@ -205,20 +235,29 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     if not 0 < args.input_timeout_s <= 5:
         build_parser().error("--input-timeout-s must be in (0, 5]")
+    if not (args.max_command_age_s > 0 and args.max_command_ahead_s >= 0):
+        build_parser().error("--max-command-age-s must be > 0 and --max-command-ahead-s ≥ 0")
     runtime = ProcessRuntime(KIND, args)
     selector: Selector | None = None
     try:
         for name in [*args.fallback, *([args.initial] if args.initial else [])]:
             keys.check_chunk(name)
-        selector = Selector(runtime, args.fallback, args.input_timeout_s, args.initial)
+        selector = Selector(runtime, args.fallback, args.input_timeout_s, args.initial, args.max_command_age_s,
+                            args.max_command_ahead_s)
         bus = runtime.bus
-        bus.subscribe(f"{keys.CMD_VEL}/*", messages.VelocityCommand, selector.on_command, with_key=True)
+        inputs = Inputs(bus)
+        candidates = inputs.add(f"{keys.CMD_VEL}/*", messages.VelocityCommand, QueuePolicy(MAX_CANDIDATES),
+                                name="candidates", per_key=True)
         bus.watch_liveliness(runtime.keys.liveliness_pattern("controller", "*"), selector.on_liveliness)
         bus.serve(runtime.keys.singleton_service("control", "select"), selector.on_select)
         runtime.info["fallback"] = ",".join(args.fallback)
+        PaceReporter(runtime)  # a lockstep simulator waits for it to be up before sim time starts
         runtime.state = "running"
         next_heartbeat = time.monotonic()
-        while not runtime.wait(0.005):  # 5 ms polling of the input timeout (wall clock, like the driver)
+        while not runtime.stop_event.is_set():
+            inputs.wait(0.005)  # commands at once; the input timeout checked at least every 5 ms
+            for message, key in candidates.take_all_with_keys():
+                selector.on_command(message, key)
             selector.check()
             if time.monotonic() >= next_heartbeat:
                 selector.heartbeat()

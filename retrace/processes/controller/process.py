@@ -1,9 +1,12 @@
-"""Runs one control law on ``odom`` and ``planner/reference`` and publishes ``cmd_vel/<name>`` at a
-fixed rate on the process clock, whether it is the active controller or a hot standby.
+"""Runs one control law on ``odom`` and ``planner/reference`` and publishes ``cmd_vel/<name>``,
+whether it is the active controller or a hot standby.
 
-Each tick compares the latest odometry with the latest reference brought to the odometry's stamp
-(:func:`reference_at_odometry`), so the one-hop lag of the planner's answer is not mistaken for a
-tracking error.
+``--trigger reference`` (default): a command for each reference, computed with the odometry of the
+reference's stamp (the planner answers each odometry message with one) and stamped with it, so a
+command carries the robot's clock and is the same whatever the load; at least one every 2.5
+periods of the process clock while references stop (zero once they are stale).
+``--trigger clock``: a command every period of the process clock from the latest odometry and
+the latest reference brought to the odometry's stamp (:func:`reference_at_odometry`).
 
 Safety: a zero command (with a logged, counted reason) when odometry or the reference is missing,
 older than ``--stale-s`` by its stamp against the clock, invalid, or asks to stop. Bumpless
@@ -16,10 +19,11 @@ Gains: ``@srv/controller/<name>/<instance>/gains`` (no parameters: read; ``key=v
 from __future__ import annotations
 
 import argparse
+import collections
 import dataclasses
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable
 
 from retrace import messages
 from retrace.bus import keys
@@ -28,9 +32,13 @@ from retrace.core.control.law import LAWS, make_law, parse_gains
 from retrace.core.control.limits import DEFAULT_CATCH_UP_FRACTION, ZERO, Command, CommandLimits
 from retrace.core.ssmr import JACKAL_LIMITS
 from retrace.processes.controller.requests import request_params
+from retrace.runtime.inputs import Inputs, fifo
+from retrace.runtime.pace import PaceReporter
 from retrace.runtime.process import ProcessRuntime, add_process_arguments
 
 KIND = "controller"
+#: --trigger reference: with no reference for this many periods, a command from what there is.
+FALLBACK_PERIODS = 2.5
 #: Command limits that the gains service sets alongside the law's gains.
 LIMIT_GAINS = ("max_speed_mps", "catch_up_fraction")
 
@@ -51,9 +59,11 @@ def build_parser() -> argparse.ArgumentParser:
                         help=f"command ramp limit (default the Jackal's {JACKAL_LIMITS.max_yaw_accel_radps2} rad/s²)")
     parser.add_argument("--stale-s", type=float, default=0.2,
                         help="odometry or reference older than this (by stamp) → zero (default 0.2 s)")
-    parser.add_argument("--trigger", choices=["clock", "odom"], default="clock",
-                        help="clock: a command every period on the process clock (default); odom: a command "
-                             "as each odometry message arrives, and at least every period (low latency)")
+    parser.add_argument("--gain", action="append", default=[], metavar="KEY=VALUE",
+                        help="set a gain (or limit) at start, as `retrace control set` would (repeatable)")
+    parser.add_argument("--trigger", choices=["reference", "clock"], default="reference",
+                        help="reference: a command for each planner reference, with the odometry of its stamp "
+                             "(default); clock: a command every period of the process clock")
     add_process_arguments(parser)
     return parser
 
@@ -92,26 +102,11 @@ class Controller:
         self.applied_source = ""
         self.active_name = ""
         self._logged_at: dict[str, float] = {}
-        self.odom_arrived = threading.Condition(self.lock)
 
     # bus callbacks: store and return
     def on_odom(self, message: messages.WheelOdometry) -> None:
         with self.lock:
             self.odom = message
-            self.odom_arrived.notify_all()
-
-    def odom_ticks(self) -> Iterator[int]:
-        """Times to compute at: as odometry arrives, and at least once a period (wall clock)."""
-        stop = self.runtime.stop_event
-        while not stop.is_set():
-            with self.lock:
-                seen = self.odom
-
-                def arrived(seen: messages.WheelOdometry | None = seen) -> bool:
-                    return self.odom is not seen or stop.is_set()
-
-                self.odom_arrived.wait_for(arrived, self.period_s)
-            yield self.runtime.now_ns()
 
     def on_reference(self, message: messages.Reference) -> None:
         with self.lock:
@@ -159,9 +154,13 @@ class Controller:
                 return f"{label} is {age_ns / 1e9:+.3f} s old (limit {self.stale_ns / 1e9:.3f} s)"
         return None
 
-    def tick(self, now_ns: int) -> Command:
-        """This tick's command: the law's, or zero with a logged reason."""
+    def tick(self, now_ns: int, odom: messages.WheelOdometry | None = None,
+             reference: messages.Reference | None = None) -> Command:
+        """This tick's command: the law's on ``odom`` and ``reference`` (default: the latest), or
+        zero with a logged reason."""
         with self.lock:
+            if odom is not None and reference is not None:
+                self.odom, self.reference = odom, reference
             active = self.applied_source == self.name or self.active_name == self.name
             if not active:
                 self.law.reset(self.applied)  # hot standby: continue from what is applied now
@@ -191,6 +190,47 @@ class Controller:
             level("commanding zero: %s", problem)
 
 
+#: --trigger reference: odometry messages kept to pair with the references that answer them.
+ODOM_KEPT = 100
+
+
+def _run_on_references(runtime: ProcessRuntime, controller: Controller,
+                       publish: Callable[[int, Command], None], period_s: float) -> None:
+    """A command for each reference with the odometry of its stamp, stamped with it; while no
+    reference comes, one every FALLBACK_PERIODS periods of the process clock."""
+    inputs = Inputs(runtime.bus)
+    odom_in = inputs.add(keys.ODOM, messages.WheelOdometry, fifo(ODOM_KEPT))
+    ref_in = inputs.add(keys.PLANNER_REFERENCE, messages.Reference, fifo(ODOM_KEPT))
+    odometry: collections.OrderedDict[int, messages.WheelOdometry] = collections.OrderedDict()
+    waiting: collections.deque[messages.Reference] = collections.deque(maxlen=ODOM_KEPT)
+    period_ns = round(period_s * 1e9)
+    last_command_ns = runtime.now_ns()
+    while not runtime.stop_event.is_set():
+        inputs.wait(period_s)
+        for odom in odom_in.take_all():
+            odometry[odom.stamp_ns] = odom
+            while len(odometry) > ODOM_KEPT:
+                odometry.popitem(last=False)
+        waiting.extend(ref_in.take_all())
+        newest_odom_ns = next(reversed(odometry), -1)
+        while waiting:
+            ref = waiting[0]
+            odom = odometry.get(ref.stamp_ns)
+            if odom is None:
+                if newest_odom_ns < ref.stamp_ns:
+                    break  # its odometry is still on the way: wait for it
+                odom = odometry[newest_odom_ns]  # lost on the way: the newest, the reference brought to it
+                runtime.counters.add("reference_unpaired")
+            waiting.popleft()
+            publish(ref.stamp_ns, controller.tick(runtime.now_ns(), odom, ref))
+            last_command_ns = runtime.now_ns()
+        now_ns = runtime.now_ns()
+        if now_ns - last_command_ns >= FALLBACK_PERIODS * period_ns:  # no reference: judge what there is
+            runtime.counters.add("fallback_commands")
+            publish(now_ns, controller.tick(now_ns))
+            last_command_ns = now_ns
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the law until SIGINT/SIGTERM."""
     args = build_parser().parse_args(argv)
@@ -209,21 +249,32 @@ def main(argv: list[str] | None = None) -> int:
                                      max_yaw_accel_radps2=min(args.max_yaw_accel_radps2,
                                                               JACKAL_LIMITS.max_yaw_accel_radps2))
         controller = Controller(runtime, args.law, limits, args.stale_s, period_s)
+        initial = dict(item.partition("=")[::2] for item in args.gain)
+        if initial:
+            reply = controller.on_gains(initial, None)
+            if not reply.ok:
+                runtime.log.error("--gain refused: %s", reply.message)
+                return 2
         runtime.info.update({"law": args.law, "rate_hz": str(args.rate_hz)})
         bus = runtime.bus
         out = bus.publisher(keys.controller_cmd_vel(runtime.name), messages.VelocityCommand, command=True)
-        bus.subscribe(keys.ODOM, messages.WheelOdometry, controller.on_odom)
-        bus.subscribe(keys.PLANNER_REFERENCE, messages.Reference, controller.on_reference)
+
+        def publish(stamp_ns: int, command: Command) -> None:
+            out.put(messages.VelocityCommand(out.next_seq(), stamp_ns, "base_link", command.vx_mps,
+                                             command.omega_radps, runtime.name))
+
         bus.subscribe(keys.CMD_VEL, messages.VelocityCommand, controller.on_applied)
         bus.subscribe(keys.CONTROL_ACTIVE, messages.ActiveController, controller.on_active)
         bus.serve(runtime.keys.service(KIND, runtime.name, bus.instance, "gains"), controller.on_gains)
+        PaceReporter(runtime)  # a lockstep simulator waits for it to be up before sim time starts
         runtime.state = "running"
-        ticks = (controller.odom_ticks() if args.trigger == "odom"
-                 else runtime.clock.ticks(period_s, runtime.stop_event))
-        for now_ns in ticks:
-            command = controller.tick(now_ns)
-            out.put(messages.VelocityCommand(out.next_seq(), now_ns, "base_link", command.vx_mps,
-                                             command.omega_radps, runtime.name))
+        if args.trigger == "clock":
+            bus.subscribe(keys.ODOM, messages.WheelOdometry, controller.on_odom)
+            bus.subscribe(keys.PLANNER_REFERENCE, messages.Reference, controller.on_reference)
+            for now_ns in runtime.clock.ticks(period_s, runtime.stop_event):
+                publish(now_ns, controller.tick(now_ns))
+        else:
+            _run_on_references(runtime, controller, publish, period_s)
     finally:
         runtime.close()
     return 0

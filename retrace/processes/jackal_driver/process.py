@@ -8,8 +8,13 @@ The only process that touches the motors, so the last software line of safety:
   (not ramped); recovery ramps up again under the acceleration limits. The loop checks every
   5 ms and trips 15 ms early, so the zero is on the wire within ``--watchdog-s`` of the last
   command's receipt.
-* Commands must be fresh: per source, seq must increase; a source whose seq falls back to 1 or
-  that was quiet for at least the watchdog time is taken as restarted (drive.CommandGate).
+* Commands must be fresh: stamped within ``--max-command-age-s`` before the robot's clock (and
+  not ``--max-command-ahead-s`` after it); per source, seq must increase; a source whose seq falls
+  back to 1 or that was quiet for at least the watchdog time is taken as restarted
+  (drive.CommandGate). Refused commands are counted and logged.
+* Under ``--sim-time`` odometry is stamped with the MCU's Feedback stamp (the emulated MCU runs on
+  sim time) and each accepted command goes out at once, its stamp reported on ``sim/pace``, so a
+  lockstep simulator steps only once the command answering its odometry is on the wire.
 * An md5 mismatch on ``cmd_drive`` or ``feedback`` means no Drive is ever sent.
 * Serial garbage, bad checksums and malformed payloads are counted, logged (rate-limited) and
   skipped; a silent MCU is re-handshaken and a vanished port reopened, without a restart.
@@ -22,6 +27,7 @@ import collections
 import contextlib
 import logging
 import math
+import os
 import select
 import threading
 import time
@@ -30,13 +36,16 @@ import serial
 
 from retrace import messages
 from retrace.bus import keys
+from retrace.core.freshness import stamp_problem
 from retrace.core.ssmr import Limits
 from retrace.jackal import jackal_messages as jm
 from retrace.jackal import rosserial
 from retrace.jackal.drive import CommandGate, TwistLimiter, wheel_targets
 from retrace.jackal.host_session import REFUSED, HostSession, SessionConfig
 from retrace.jackal.odometry import WheelOdometer
+from retrace.runtime.pace import PaceReporter
 from retrace.runtime.process import ProcessRuntime, add_process_arguments
+from retrace.sim.pacing import SIMULATOR
 
 KIND = "jackal_driver"
 CHECK_PERIOD_S = 0.005  # watchdog and port poll granularity
@@ -69,6 +78,13 @@ def build_parser() -> argparse.ArgumentParser:
                         help="re-handshake when no time request or TopicInfo arrived for this long (s)")
     parser.add_argument("--reopen-s", type=float, default=2.0,
                         help="retry opening a missing port this often (s)")
+    parser.add_argument("--max-command-age-s", type=float, default=0.2,
+                        help="refuse a command stamped longer than this before the robot's clock (s)")
+    parser.add_argument("--max-command-ahead-s", type=float, default=0.05,
+                        help="refuse a command stamped longer than this after the robot's clock (s)")
+    parser.add_argument("--odom-stamp", choices=["auto", "mcu", "arrival"], default="auto",
+                        help="stamp odometry with the MCU's Feedback stamp or the time it arrived "
+                             "(default auto: the MCU's under --sim-time, arrival otherwise)")
     parser.add_argument("--heading", choices=["wheels", "imu"], default="wheels",
                         help="odometry heading from the wheels, or integrated from the MCU's "
                              "imu/data_raw yaw rate (as the stock odometry/filtered; falls back to the "
@@ -105,7 +121,15 @@ class JackalDriver:
         self.counters = runtime.counters
         self.sim_time = bool(args.sim_time)
         self.period_s = 1.0 / args.drive_rate_hz
-        self.gate = CommandGate(args.watchdog_s, check_period_s=WATCHDOG_MARGIN_S)
+        self.gate = CommandGate(args.watchdog_s, check_period_s=WATCHDOG_MARGIN_S, wall_watchdog=not self.sim_time)
+        self.max_age_ns = round(args.max_command_age_s * 1e9)
+        self.max_ahead_ns = round(args.max_command_ahead_s * 1e9)
+        self.mcu_stamps = args.odom_stamp == "mcu" or (args.odom_stamp == "auto" and self.sim_time)
+        self.pace = PaceReporter(runtime, upstream=SIMULATOR, announce=False)  # joins once the MCU answers
+        self._fresh: messages.VelocityCommand | None = None  # sim time: accepted, not yet written
+        self._last_command_stamp_ns: int | None = None
+        self._wake_r, self._wake_w = os.pipe()  # an accepted command wakes the serial loop
+        os.set_blocking(self._wake_w, False)
         self.gate_lock = threading.Lock()
         self.limiter = TwistLimiter(Limits(args.max_speed_mps, args.max_yaw_rate_radps,
                                            args.max_accel_mps2, args.max_yaw_accel_radps2))
@@ -139,10 +163,22 @@ class JackalDriver:
     # ---------------------------------------------------------------- commands (Zenoh thread)
     def on_command(self, command: messages.VelocityCommand) -> None:
         wall = time.monotonic()
+        problem = stamp_problem(command.stamp_ns, self.runtime.now_ns(), self.max_age_ns, self.max_ahead_ns)
+        if problem is not None:
+            counter, why = problem
+            self.counters.add(f"{counter}_commands_refused")
+            self.counters.add("rejected_commands")
+            self.warn.warning(counter, "refused a command from %r: %s", command.source, why)
+            return
         with self.gate_lock:
             reason = self.gate.offer(command, self.clock_s() if self.sim_time else wall, wall)
+            if reason is None and self.sim_time:
+                self._fresh = command
         if reason is None:
             self.counters.add("accepted_commands")
+            if self.sim_time:
+                with contextlib.suppress(OSError):
+                    os.write(self._wake_w, b"c")
         else:
             self.counters.add("rejected_commands")
             self.warn.warning("command", "rejected a command: %s", reason)
@@ -208,13 +244,17 @@ class JackalDriver:
             wait = CHECK_PERIOD_S
             if not self.sim_time:
                 wait = min(wait, max(0.0, self._last_drive_wall_s + self.period_s - now))
-            ready, _, _ = select.select([port.fileno()], [], [], wait)
+            ready, _, _ = select.select([port.fileno(), self._wake_r], [], [], wait)
             now = time.monotonic()
-            if ready:
+            if self._wake_r in ready:
+                with contextlib.suppress(OSError):
+                    os.read(self._wake_r, 4096)
+            if port.fileno() in ready:
                 data = port.read(4096)
                 if data:
                     self._on_bytes(data, now)
             self._write_all(self.session.poll(now, self.clock_s() if self.sim_time else now))
+            self._drive_fresh_command(now)
             self._drive(now)
             self._housekeeping(now)
 
@@ -260,7 +300,7 @@ class JackalDriver:
                               self.parser.counts["garbage_bytes"])
 
     def _on_feedback(self, feedback: jm.Feedback) -> None:
-        stamp_ns = self.runtime.now_ns()
+        stamp_ns = feedback.header.stamp.to_ns() if self.mcu_stamps else self.runtime.now_ns()
         self._feedback = feedback
         jumps = self.odometer.jumps
         rejected = self.odometer.rejected_samples
@@ -305,6 +345,8 @@ class JackalDriver:
         if hold_zero:
             self.limiter.reset()
             vx = omega = 0.0
+        elif self.sim_time:  # commands step the limiter as they come (_drive_fresh_command); repeat it
+            vx, omega = self.limiter.vx_mps, self.limiter.omega_radps
         else:
             vx, omega = self.limiter.step(out.vx_mps, out.omega_radps, dt)
         left, right = wheel_targets(vx, omega)
@@ -322,6 +364,34 @@ class JackalDriver:
             self._last_drive_wall_s = now
         self._last_drive_clock_s = clock
 
+    def _drive_fresh_command(self, now: float) -> None:
+        """Sim time: write the newest accepted command at once, the limiter stepped by the time
+        between command stamps (not by when it happened to be written), and report its stamp."""
+        with self.gate_lock:
+            command, self._fresh = self._fresh, None
+            out = self.gate.output(self.clock_s(), now) if command is not None else None
+        if command is None or out is None:
+            return
+        estop = self._status is not None and self._status.driver_external_stop_stopped
+        previous = self._last_command_stamp_ns
+        self._last_command_stamp_ns = command.stamp_ns
+        if out.tripped or estop:
+            self.limiter.reset()
+            vx = omega = 0.0
+        else:
+            dt = self.period_s if previous is None else (command.stamp_ns - previous) * 1e-9
+            vx, omega = self.limiter.step(command.vx_mps, command.omega_radps, dt if dt > 0 else self.period_s)
+        left, right = wheel_targets(vx, omega)
+        if not (math.isfinite(left) and math.isfinite(right)):
+            left = right = 0.0
+        if self.port is not None:
+            frame = self.session.drive_frame(left, right)
+            if frame is not None:
+                self._write_all([frame])
+                self.counters.add("drive_frames")
+        self._last_drive_clock_s = self.clock_s()
+        self.pace.update(handled_ns=command.stamp_ns)
+
     def _housekeeping(self, now: float) -> None:
         synced = self.session.synced
         if synced != self._was_synced:
@@ -332,6 +402,7 @@ class JackalDriver:
                               self.session.publishers["feedback"].topic_id,
                               getattr(self.session.publishers.get("status"), "topic_id", None))
                 self.odometer.relatch()
+                self.pace.announce()
             else:
                 self.log.warning("session down (%s)", self.session.state)
             self.runtime.info["session"] = self.session.state
@@ -409,6 +480,9 @@ class JackalDriver:
 
     def _shutdown(self) -> None:
         """Leave the wheels at zero: a few zero Drives, then close the port."""
+        for fd in (self._wake_r, self._wake_w):
+            with contextlib.suppress(OSError):
+                os.close(fd)
         if self.port is not None:
             frame = self.session.drive_frame(0.0, 0.0)
             for _ in range(3):
@@ -427,6 +501,8 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     if not (args.watchdog_s > 0 and args.drive_rate_hz > 0 and args.max_speed_mps >= 0):
         raise SystemExit("retrace jackal-driver: --watchdog-s, --drive-rate-hz must be > 0")
+    if not (args.max_command_age_s > 0 and args.max_command_ahead_s >= 0):
+        raise SystemExit("retrace jackal-driver: --max-command-age-s must be > 0, --max-command-ahead-s ≥ 0")
     runtime = ProcessRuntime(KIND, args)
     try:
         JackalDriver(runtime, args).run()

@@ -1,9 +1,16 @@
 """``retrace repeat ROUTE``: localise along a taught route and publish the controller's reference.
 
-Subscribes ``odom`` (every message, in order) and ``camera/image`` (latest only). Publishes
-``planner/reference`` once per odometry message, stamped with its stamp; ``planner/correction``
-per camera frame; ``planner/state`` on change (repeating, lost, finished, with the reason).
-When lost or finished the reference has ``stop`` set. The core is
+Inputs ``odom`` (a FIFO) and ``camera/image`` (a FIFO of frames), handled in stamp order
+(``retrace.core.localisation.input_order``): each odometry message at once, each frame right
+after the first odometry ``reorder_window_s`` past its stamp. So the outputs are a function of the
+inputs' stamps, live or replayed, whatever the load. A frame that comes later than that is taken
+at once and marked late; one that had to be skipped because too many waited is marked skipped.
+
+Publishes ``planner/reference`` once per odometry message, stamped with its stamp (``stop`` set
+when lost or finished); ``planner/correction`` for every frame, with how it was handled;
+``planner/state`` on change (repeating, lost, finished, with the reason); ``planner/setup`` (the
+route, its digest and every setting) at start and every few seconds, so that ``retrace replay
+REC --check`` can start the same planner. The core is
 :class:`retrace.core.localisation.RepeatLocaliser`; this module only wires it to the bus.
 """
 
@@ -13,25 +20,32 @@ import argparse
 import collections
 import math
 import sys
-import threading
 import time
+
+import numpy as np
 
 from retrace import messages
 from retrace.bus import keys
+from retrace.core.freshness import StampJumps
 from retrace.core.localisation import CorrectionResult, ReferenceSample, RepeatLocaliser
+from retrace.core.localisation.input_order import Frame, InputOrder, Odometry
 from retrace.core.planner_config import ConfigError, add_config_arguments, config_from_args
 from retrace.processes.planner.frames import FrameError, decode_frame
+from retrace.processes.planner.setup import setup_message
 from retrace.route.bank import normalise_frame, prepare_route
 from retrace.route.format import RouteError, load_route
+from retrace.runtime.inputs import Inputs, fifo
+from retrace.runtime.pace import PaceReporter
 from retrace.runtime.process import ProcessRuntime, add_process_arguments
 
 #: Odometry messages kept while the loop is busy (50 Hz × 20 s).
 ODOM_QUEUE = 1000
-#: Frames waiting for the odometry stamped at or after them (a few frames at most in practice).
-FRAME_QUEUE = 16
-#: A frame whose later odometry has not come after this long (wall time) is used anyway: odometry
-#: stopped (it comes at 50 Hz), or the replay ended.
-FRAME_HOLD_S = 0.05
+#: Camera frames kept while the loop is busy, before the input order sees them.
+FRAME_QUEUE = 64
+#: A stamp this far from the stream's last one is a jump, taken only once the next ones agree.
+MAX_STAMP_JUMP_NS = 5_000_000_000
+#: planner/setup is repeated this often (wall time), for a recorder that starts late.
+SETUP_PERIOD_S = 2.0
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -41,7 +55,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("route", help="route folder made by `retrace teach`")
     parser.add_argument("--loop", action="store_true", help="start again at keyframe 0 at the end")
     add_config_arguments(parser)
-    add_process_arguments(parser, default_name="repeat")
+    add_process_arguments(parser, default_name="planner")
     return parser
 
 
@@ -50,10 +64,159 @@ def _reference_message(seq: int, stamp_ns: int, s: ReferenceSample) -> messages.
                               s.ax_mps2, s.alpha_radps2, s.route_index, s.progress, s.stop)
 
 
-def _correction_message(seq: int, c: CorrectionResult) -> messages.Correction:
+def _correction_message(seq: int, c: CorrectionResult, late_after_odom_ns: int) -> messages.Correction:
     return messages.Correction(seq, c.stamp_ns, "odom", c.heading_correction_rad, c.along_path_correction_m,
                                c.matched_keyframe, c.keyframe_indices, c.offsets_px, c.correlations,
-                               c.lateral_correction_m)
+                               c.lateral_correction_m, "judged", late_after_odom_ns)
+
+
+def _no_correction(seq: int, stamp_ns: int, handling: str, late_after_odom_ns: int) -> messages.Correction:
+    return messages.Correction(seq, stamp_ns, "odom", 0.0, 0.0, -1, (), (), (), 0.0, handling[:200],
+                               late_after_odom_ns)
+
+
+def merged_by_stamp(odoms: list[messages.WheelOdometry],
+                    frames: list[messages.Image]) -> list[messages.WheelOdometry | messages.Image]:
+    """Two arrival-ordered lists as one, the smaller stamp first (odometry first on a tie)."""
+    out: list[messages.WheelOdometry | messages.Image] = []
+    i = j = 0
+    while i < len(odoms) or j < len(frames):
+        if j >= len(frames) or (i < len(odoms) and odoms[i].stamp_ns <= frames[j].stamp_ns):
+            out.append(odoms[i])
+            i += 1
+        else:
+            out.append(frames[j])
+            j += 1
+    return out
+
+
+class RepeatPlanner:
+    """The localiser, its input order and its outputs; called from the process loop only."""
+
+    def __init__(self, runtime: ProcessRuntime, route, config, localiser: RepeatLocaliser) -> None:
+        self.runtime, self.route, self.config, self.localiser = runtime, route, config, localiser
+        self.log = runtime.log
+        bus = runtime.bus
+        self.ref_pub = bus.publisher(keys.PLANNER_REFERENCE, messages.Reference, command=True)
+        self.corr_pub = bus.publisher(keys.PLANNER_CORRECTION, messages.Correction)
+        self.state_pub = bus.publisher(keys.PLANNER_STATE, messages.PlannerState)
+        self.setup_pub = bus.publisher(keys.PLANNER_SETUP, messages.PlannerSetup)
+        window_ns = round(config.reorder_window_s * 1e9)
+        self.order: InputOrder[messages.Image] = InputOrder(window_ns, config.max_waiting_frames)
+        self.pace = PaceReporter(runtime, upstream=keys.CAMERA_IMAGE, window_ns=window_ns)
+        self.odom_stamps, self.frame_stamps = StampJumps(MAX_STAMP_JUMP_NS), StampJumps(MAX_STAMP_JUMP_NS)
+        self.frame_lags_ns: collections.deque[int] = collections.deque(maxlen=1000)
+        self.next_setup_s = 0.0
+
+    # ------------------------------------------------------------------ inputs
+    def take(self, message: messages.WheelOdometry | messages.Image) -> None:
+        """One input, in the order the loop merged them."""
+        is_odom = isinstance(message, messages.WheelOdometry)
+        guard = self.odom_stamps if is_odom else self.frame_stamps
+        verdict = guard.offer(message.stamp_ns)
+        if verdict == "hold":
+            self.runtime.counters.add("stamp_jumps_held")
+            self.log.warning("%s stamped %.3f s, far from the last one (%.3f s): ignored unless the next agree",
+                             "odometry" if is_odom else "frame", message.stamp_ns / 1e9, guard.last_ns / 1e9)
+            return
+        if verdict == "jump":
+            self.runtime.counters.add("stamp_jumps_taken")
+            self.log.warning("%s stamps jumped to %.3f s and went on from there", "odometry" if is_odom else "frame",
+                             message.stamp_ns / 1e9)
+        if is_odom:
+            events = self.order.odometry(message.stamp_ns, message)
+        else:
+            self.runtime.counters.add("frames_received")
+            events = self.order.frame(message.stamp_ns, message)
+        for event in events:
+            if isinstance(event, Odometry):
+                self.on_odometry(event.item)
+            else:
+                self.on_frame(event)
+
+    def on_odometry(self, odom: messages.WheelOdometry) -> None:
+        sample = self.localiser.on_odometry(odom.stamp_ns, (odom.x_m, odom.y_m, odom.yaw_rad))
+        if sample is None:
+            self.runtime.counters.add("odometry_rejected")
+            return
+        self.ref_pub.put(_reference_message(self.ref_pub.next_seq(), odom.stamp_ns, sample))
+        self.publish_changes()
+
+    def on_frame(self, frame: Frame[messages.Image]) -> None:
+        image, late = frame.item, frame.late_after_odom_ns
+        counters = self.runtime.counters
+        if late:
+            counters.add("frames_late")
+        if frame.skipped:
+            counters.add("frames_skipped")
+            self.log.warning("frame %.3f s skipped: %s", frame.stamp_ns / 1e9, frame.skipped)
+            self.publish_correction(_no_correction(self.corr_pub.next_seq(), frame.stamp_ns,
+                                                   f"skipped: {frame.skipped}", 0))
+            return
+        if self.localiser.odom_stamp_ns is not None:
+            self.frame_lags_ns.append(self.localiser.odom_stamp_ns - frame.stamp_ns)
+        result, why = self.judge(image)
+        if result is None:
+            counters.add("frames_ignored")
+            self.publish_correction(_no_correction(self.corr_pub.next_seq(), frame.stamp_ns, f"ignored: {why}", late))
+        else:
+            counters.add("frames_judged")
+            self.publish_correction(_correction_message(self.corr_pub.next_seq(), result, late))
+            self.runtime.info["matched_keyframe"] = str(result.matched_keyframe)
+            if self.config.offset_filter:  # how sure the planner is of the robot's place across the path
+                cov = self.localiser.offset_covariance
+                self.runtime.info["offset_std_cm"] = f"{cov.lateral_std_m * 100:.1f}"
+                self.runtime.info["heading_std_deg"] = f"{math.degrees(cov.heading_std_rad):.2f}"
+        self.publish_changes()
+
+    def judge(self, image: messages.Image) -> tuple[CorrectionResult | None, str]:
+        """The localiser's verdict on one frame, or why it could not give one."""
+        size = self.route.camera_size
+        if (image.width, image.height) != size:
+            self.runtime.counters.add("image_rejected")
+            self.log.warning("camera frame %dx%d differs from the route's %dx%d: rejected",
+                             image.width, image.height, *size)
+            return None, f"size {image.width}x{image.height} is not the route's {size[0]}x{size[1]}"
+        try:
+            frame = normalise_frame(decode_frame(image), self.config)
+        except (FrameError, ValueError) as exc:
+            self.runtime.counters.add("image_rejected")
+            self.log.warning("camera frame %d rejected: %s", image.seq, exc)
+            return None, str(exc)
+        result = self.localiser.on_image(image.stamp_ns, frame)
+        return result, self.localiser.ignored
+
+    # ------------------------------------------------------------------ outputs
+    def publish_correction(self, correction: messages.Correction) -> None:
+        self.corr_pub.put(correction)
+        self.pace.update(handled_ns=correction.stamp_ns)
+
+    def publish_changes(self) -> None:
+        localiser = self.localiser
+        for change in localiser.pop_changes():
+            self.log.info("planner %s: %s", change.state, change.reason)
+            self.runtime.state = change.state
+            self.publish_state(change.state, change.reason, localiser.odom_stamp_ns or self.runtime.now_ns())
+
+    def publish_state(self, state: str, reason: str, stamp_ns: int) -> None:
+        self.state_pub.put(messages.PlannerState(self.state_pub.next_seq(), stamp_ns, "", state, str(self.route.path),
+                                                 reason, self.localiser.belief_keyframe, self.localiser.count))
+
+    def housekeeping(self) -> None:
+        """planner/setup now and then; status figures."""
+        now = time.monotonic()
+        if now >= self.next_setup_s:
+            self.next_setup_s = now + SETUP_PERIOD_S
+            self.setup_pub.put(setup_message(self.setup_pub.next_seq(), self.runtime.now_ns(), self.route,
+                                             self.config))
+        info = self.runtime.info
+        info["progress"] = f"{self.localiser.progress_lambda:.2f}"
+        info["frames_waiting"] = str(self.order.waiting)
+        if self.frame_lags_ns:
+            lags = np.asarray(self.frame_lags_ns, dtype=np.float64) / 1e6
+            info["frame_lag_ms"] = f"{np.percentile(lags, 50):.0f}/{np.percentile(lags, 99):.0f}"  # p50/p99
+        for reason, count in self.localiser.rejected.items():
+            info[f"rejected_{reason}"] = str(count)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -70,109 +233,25 @@ def main(argv: list[str] | None = None) -> int:
         print(f"retrace repeat: {exc}", file=sys.stderr)
         return 1
     runtime = ProcessRuntime("planner", args)
-    log = runtime.log
     for warning in route.warnings:
-        log.warning("route %s: %s", route.path, warning)
-    localiser = RepeatLocaliser(poses, bank, config)
-    camera_size = route.camera_size
-    ref_pub = runtime.bus.publisher(keys.PLANNER_REFERENCE, messages.Reference, command=True)
-    corr_pub = runtime.bus.publisher(keys.PLANNER_CORRECTION, messages.Correction)
-    state_pub = runtime.bus.publisher(keys.PLANNER_STATE, messages.PlannerState)
-    # Inputs are handled strictly in stamp order, whatever order the two streams arrive in: a frame
-    # waits until odometry stamped at or after it has been handled. So live, replayed and
-    # recomputed runs give identical references and corrections (determinism on stamps).
-    odoms: collections.deque[messages.WheelOdometry] = collections.deque(maxlen=ODOM_QUEUE)
-    frames: collections.deque[messages.Image] = collections.deque()
-    arrived = threading.Event()
-
-    def on_odometry(odom: messages.WheelOdometry) -> None:
-        odoms.append(odom)
-        arrived.set()
-
-    def on_frame(image: messages.Image) -> None:
-        if len(frames) >= FRAME_QUEUE:  # the loop is far behind: drop the oldest, but say so
-            frames.popleft()
-            runtime.counters.add("frames_dropped")
-        frames.append(image)
-        arrived.set()
-
-    # In arrival order across the two: with the loop below, a frame sent before an odometry
-    # message is handled before it (a replay sends both in stamp order and need not wait).
-    runtime.bus.subscribe(keys.ODOM, messages.WheelOdometry, on_odometry, in_arrival_order=True)
-    runtime.bus.subscribe(keys.CAMERA_IMAGE, messages.Image, on_frame, in_arrival_order=True)
-
-    def publish_changes() -> None:
-        for change in localiser.pop_changes():
-            log.info("planner %s: %s", change.state, change.reason)
-            runtime.state = change.state
-            state_pub.put(messages.PlannerState(
-                state_pub.next_seq(), localiser.odom_stamp_ns or runtime.now_ns(), "", change.state,
-                str(route.path), change.reason, localiser.belief_keyframe, localiser.count))
-
-    def handle_odometry(odom: messages.WheelOdometry) -> None:
-        sample = localiser.on_odometry(odom.stamp_ns, (odom.x_m, odom.y_m, odom.yaw_rad))
-        if sample is None:
-            runtime.counters.add("odometry_rejected")
-            return
-        ref_pub.put(_reference_message(ref_pub.next_seq(), odom.stamp_ns, sample))
-        publish_changes()
-
-    def handle_image(image: messages.Image) -> None:
-        if (image.width, image.height) != camera_size:
-            runtime.counters.add("image_rejected")
-            log.warning("camera frame %dx%d differs from the route's %dx%d: rejected",
-                        image.width, image.height, *camera_size)
-            return
-        try:
-            frame = normalise_frame(decode_frame(image), config)
-        except (FrameError, ValueError) as exc:
-            runtime.counters.add("image_rejected")
-            log.warning("camera frame %d rejected: %s", image.seq, exc)
-            return
-        result = localiser.on_image(image.stamp_ns, frame)
-        if result is not None:
-            corr_pub.put(_correction_message(corr_pub.next_seq(), result))
-            runtime.info["matched_keyframe"] = str(result.matched_keyframe)
-            runtime.info["image_lag_ms"] = f"{localiser.capture_lag_s * 1e3:.0f}"  # newest odometry − frame stamp
-            if config.offset_filter:  # how sure the planner is of the robot's place across the path
-                runtime.info["offset_std_cm"] = f"{localiser.offset_covariance.lateral_std_m * 100:.1f}"
-                runtime.info["heading_std_deg"] = f"{math.degrees(localiser.offset_covariance.heading_std_rad):.2f}"
-        publish_changes()
-
-    runtime.state = localiser.state
-    state_pub.put(messages.PlannerState(state_pub.next_seq(), runtime.now_ns(), "", localiser.state,
-                                        str(route.path), localiser.reason, -1, localiser.count))
-    log.info("repeating route %s: %d keyframes, %.2f m/s", route.path, localiser.count, config.speed_mps)
+        runtime.log.warning("route %s: %s", route.path, warning)
+    planner = RepeatPlanner(runtime, route, config, RepeatLocaliser(poses, bank, config))
+    inputs = Inputs(runtime.bus)
+    odometry = inputs.add(keys.ODOM, messages.WheelOdometry, fifo(ODOM_QUEUE))
+    frames = inputs.add(keys.CAMERA_IMAGE, messages.Image, fifo(FRAME_QUEUE))
+    runtime.state = planner.localiser.state
+    planner.publish_state(planner.localiser.state, planner.localiser.reason, runtime.now_ns())
+    runtime.log.info("repeating route %s: %d keyframes, %.2f m/s", route.path, planner.localiser.count,
+                     config.speed_mps)
     try:
-        pending: list[tuple[messages.Image, float]] = []  # frames waiting for later odometry
-        latest_odom_ns = -1
         while not runtime.stop_event.is_set():
-            arrived.wait(0.05)
-            arrived.clear()
-            # Odometry first, then frames: both arrive in send order, so a frame sent before the
-            # last odometry taken here is already queued, and goes in ahead of it by stamp.
-            batch = []
-            while odoms:
-                batch.append(odoms.popleft())
-            while frames:
-                pending.append((frames.popleft(), time.monotonic()))
-            pending.sort(key=lambda item: item[0].stamp_ns)
-            for odom in batch:
-                while pending and pending[0][0].stamp_ns < odom.stamp_ns:
-                    handle_image(pending.pop(0)[0])
-                handle_odometry(odom)
-                latest_odom_ns = max(latest_odom_ns, odom.stamp_ns)
-            now = time.monotonic()
-            while pending and (pending[0][0].stamp_ns <= latest_odom_ns or now - pending[0][1] > FRAME_HOLD_S):
-                handle_image(pending.pop(0)[0])
-            runtime.info["progress"] = f"{localiser.progress_lambda:.2f}"
-            for reason, count in localiser.rejected.items():
-                runtime.info[f"rejected_{reason}"] = str(count)
+            inputs.wait(0.05)
+            for message in merged_by_stamp(odometry.take_all(), frames.take_all()):
+                planner.take(message)
+            planner.housekeeping()
     finally:
         try:
-            state_pub.put(messages.PlannerState(state_pub.next_seq(), runtime.now_ns(), "", "idle",
-                                                str(route.path), "repeat stopped", localiser.belief_keyframe,
-                                                localiser.count))
+            planner.publish_state("idle", "repeat stopped", runtime.now_ns())
         finally:
             runtime.close()
     return 0

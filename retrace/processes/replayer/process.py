@@ -7,30 +7,36 @@ replayer waits for subscribers. ``retrace replay-control pause|resume|step|rate`
 through the ``@srv/replay/control`` service. ``--rate 0`` plays as fast as the subscribers keep
 up: publishers use congestion control BLOCK, so a slow link pushes back instead of dropping.
 
-``--check`` is the planner's regression tool: inputs are replayed as fast as the planner takes
-them, in stamp order; the planner handles them in the order they arrive, which is that order
-(so it computes exactly what it would have live, had nothing arrived late). Lockstep on frames
-is flow control only: before a frame, wait until the outputs of all but the last few frames are
-back. The recorded planner outputs are not replayed but compared with the ones the running
-planner recomputes (``planner/reference``, ``planner/correction``); differences are reported,
-exit 1.
+``--check`` is the planner's regression tool. It starts the planner the recording names
+(``planner/setup``: the route, checked by its digest, and every setting; ``--route`` if the folder
+moved), unless one is already running in the namespace, and replays the inputs into it as fast as
+it takes them, in stamp order, which is the order the planner handles them in (it takes each
+frame after the odometry a reorder window past it). Frames the live planner took late are sent
+where it took them (after the odometry it names), frames it skipped are not sent, so the replay
+meets the same inputs in the same order. Lockstep on frames is flow control only: before a
+frame, wait until the outputs of all but the last few frames are back. The recorded outputs
+(``planner/reference``, ``planner/correction``) are compared with the recomputed ones; the first
+difference is printed with the input it answers; exit 1 if any.
 """
 
 from __future__ import annotations
 
 import argparse
 import collections
+import contextlib
 import sys
 import threading
 import time
 from collections import defaultdict
+from typing import Any
 
 import zenoh
 
 from retrace import messages
 from retrace.bus import keys as keymod
+from retrace.processes.replayer.check_planner import CheckedPlanner, CheckError
 from retrace.recording import schemas
-from retrace.recording.check import compare_outputs
+from retrace.recording.check import FrameSchedule, compare_outputs
 from retrace.recording.reader import ChannelInfo, NotMcapError, RecordingReader
 from retrace.recording.replay import (
     PlaybackClock,
@@ -95,6 +101,11 @@ def build_parser() -> argparse.ArgumentParser:
                         help="--check: longest wait for the outputs of one input")
     parser.add_argument("--tolerance", type=float, default=0.0,
                         help="--check: absolute tolerance on floats (default 0: identical)")
+    parser.add_argument("--planner", choices=["auto", "start", "running"], default="auto",
+                        help="--check: start the planner the recording names (start), use one already "
+                             "running in the namespace (running), or start one unless one runs (auto)")
+    parser.add_argument("--route", default=None, metavar="DIR",
+                        help="--check: the route folder, if it is no longer where the recording says")
     add_process_arguments(parser, default_name="replayer")
     return parser
 
@@ -147,6 +158,11 @@ class Replayer:
         self.order = args.order or ("stamp" if args.check else "log")
         self.last_output_s = 0.0
         self.last_sent_s = 0.0  # when the last input went out (monotonic)
+        self.schedule = FrameSchedule({}, frozenset())
+        self.setup: messages.PlannerSetup | None = None
+        self.late_frames: dict[int, list] = defaultdict(list)  # odometry stamp → frames taken after it
+        self.skipped_frames = 0
+        self.late_sent = 0
 
     # ------------------------------------------------------------------ control service
     def on_control(self, params: dict[str, str], payload: bytes | None) -> messages.ServiceReply:
@@ -244,16 +260,18 @@ class Replayer:
 
     # ------------------------------------------------------------------ subscribers
     def wait_for_subscribers(self) -> None:
-        """Until the --wait-for keys (or any replayed key) have a subscriber, or the timeout."""
+        """Until the --wait-for keys (with --check: the planner's inputs; else any replayed key) have
+        a subscriber, or the timeout."""
         target = self.runtime.keys
-        if self.args.wait_for:
-            pubs = [self.bus.session.declare_publisher(target.data(k)) for k in self.args.wait_for]
+        wanted = self.args.wait_for or ([keymod.ODOM, keymod.CAMERA_IMAGE] if self.args.check else [])
+        if wanted:
+            pubs = [self.bus.session.declare_publisher(target.data(k)) for k in wanted]
         else:
             pubs = list(self.publishers.values())
         end = time.monotonic() + self.args.wait_timeout
         while not self.runtime.stop_event.is_set():
             matched = [p.matching_status.matching for p in pubs]
-            if matched and (all(matched) if self.args.wait_for else any(matched)):
+            if matched and (all(matched) if wanted else any(matched)):
                 return
             if time.monotonic() > end:
                 self.runtime.log.warning("no subscribers after %.1f s: starting anyway", self.args.wait_timeout)
@@ -263,11 +281,23 @@ class Replayer:
     # ------------------------------------------------------------------ --check
     def prepare_check(self, reader: RecordingReader, start_ns: int, end_ns: int | None) -> None:
         """Index the recorded outputs by (key, stamp) and subscribe to the recomputed ones."""
-        out_opts = ReplayOptions(include=self.outputs)
+        out_opts = ReplayOptions(include=(*self.outputs, keymod.PLANNER_SETUP))
+        recorded: dict[str, list] = defaultdict(list)
         for m in reader.messages(lambda ch: selected(ch.topic, out_opts), start_ns, end_ns):
             rel = relative_key(m.topic)
-            self.expected[rel].append(m.data)
-            self.expected_by_stamp[(rel, m.publish_time_ns)] += 1
+            if rel == keymod.PLANNER_SETUP:
+                with contextlib.suppress(messages.MessageError):
+                    self.setup = messages.decode(messages.PlannerSetup, m.data)
+                continue
+            recorded[rel].append(m)
+        self.schedule = FrameSchedule.from_corrections(
+            m.data for m in recorded.get(keymod.PLANNER_CORRECTION, []))
+        for rel, items in recorded.items():
+            for m in items:
+                if rel == keymod.PLANNER_CORRECTION and m.publish_time_ns in self.schedule.skipped:
+                    continue  # a frame the live planner skipped is not replayed, nor compared
+                self.expected[rel].append(m.data)
+                self.expected_by_stamp[(rel, m.publish_time_ns)] += 1
 
         def on_output(key: str, payload: bytes, _encoding: str) -> None:
             try:
@@ -313,6 +343,22 @@ class Replayer:
                         break
                     self.cond.wait(0.02)
 
+    def wait_output(self, key: str, stamp_ns: int) -> None:
+        """Until the recomputed output of ``key`` stamped ``stamp_ns`` is back (or it is clearly
+        not coming: --check-timeout, or the planner quiet for a while)."""
+        want = (key, stamp_ns)
+        if self.expected_by_stamp.get(want, 0) == 0:
+            return
+        end = time.monotonic() + self.args.check_timeout
+        with self.cond:
+            while self.received_by_stamp[want] < self.expected_by_stamp[want]:
+                now = time.monotonic()
+                quiet_s = now - max(self.last_output_s, self.last_sent_s)
+                if now >= end or quiet_s > 4 * LOCKSTEP_QUIET_S or self.runtime.stop_event.is_set():
+                    self.lockstep_timeouts += 1
+                    return
+                self.cond.wait(0.02)
+
     def settle(self) -> None:
         """Wait for the last outputs: until none came for 0.5 s (at most --check-timeout)."""
         end = time.monotonic() + self.args.check_timeout
@@ -333,37 +379,59 @@ class Replayer:
         if self.order == "stamp":
             source = reorder_by_stamp(source, lambda m: m.publish_time_ns, lambda m: m.log_time_ns)
         for m in source:
-            channel = m.channel
-            key = m.topic if self.options.target_robot is None else remap_key(m.topic, self.options.target_robot)
-            pub = self.publisher(key, channel)
-            if not self.valid(channel, m.data, m.chunk_offset):
-                continue
-            with self.cond:
-                while True:
-                    if stop.is_set():
+            rel = relative_key(m.topic)
+            if self.args.check and rel == keymod.CAMERA_IMAGE:
+                if m.publish_time_ns in self.schedule.skipped:
+                    self.skipped_frames += 1
+                    continue
+                after = self.schedule.late.get(m.publish_time_ns)
+                if after is not None:  # the live planner took it after that odometry: send it there
+                    self.late_frames[after].append(m)
+                    continue
+            if not self.send(m, stop):
+                return False
+            if self.args.check and rel == keymod.ODOM and m.publish_time_ns in self.late_frames:
+                self.wait_output(keymod.PLANNER_REFERENCE, m.publish_time_ns)  # the odometry is taken
+                for frame in self.late_frames.pop(m.publish_time_ns):
+                    if not self.send(frame, stop):
                         return False
-                    now = time.monotonic()
-                    wait = self.clock.wait_s(m.log_time_ns, now)
-                    if wait == 0.0:
-                        break
-                    self.maybe_clock(self.clock.position_ns(now))
-                    self.cond.wait(min(wait if wait is not None else 0.2, 1.0 / self.args.clock_hz, 0.2))
-                    self.show_progress()
-            lockstep = bool(self.lockstep_keys) and relative_key(m.topic) in self.lockstep_keys
-            if lockstep:
-                self.barrier(LOCKSTEP_WINDOW)  # at most LOCKSTEP_WINDOW frames' outputs outstanding
-            if relative_key(m.topic) == keymod.SIM_CLOCK:
-                self.recorded_clock = True
-            self.maybe_clock(m.log_time_ns)
-            pub.put(m.data)
-            self.sent += 1
-            self.runtime.counters.add("replayed")
-            with self.cond:
-                self.last_sent_s = time.monotonic()
-                self.clock.sent(m.log_time_ns, self.last_sent_s)
-            if self.lockstep_keys:
-                self.expect(m.publish_time_ns)
-            self.show_progress()
+                    self.late_sent += 1
+                    self.wait_output(keymod.PLANNER_CORRECTION, frame.publish_time_ns)  # before more odometry
+        return True
+
+    def send(self, m: Any, stop: threading.Event) -> bool:
+        """Publish one recorded message at its time; False if asked to stop."""
+        channel = m.channel
+        key = m.topic if self.options.target_robot is None else remap_key(m.topic, self.options.target_robot)
+        pub = self.publisher(key, channel)
+        if not self.valid(channel, m.data, m.chunk_offset):
+            return True
+        with self.cond:
+            while True:
+                if stop.is_set():
+                    return False
+                now = time.monotonic()
+                wait = self.clock.wait_s(m.log_time_ns, now)
+                if wait == 0.0:
+                    break
+                self.maybe_clock(self.clock.position_ns(now))
+                self.cond.wait(min(wait if wait is not None else 0.2, 1.0 / self.args.clock_hz, 0.2))
+                self.show_progress()
+        lockstep = bool(self.lockstep_keys) and relative_key(m.topic) in self.lockstep_keys
+        if lockstep:
+            self.barrier(LOCKSTEP_WINDOW)  # at most LOCKSTEP_WINDOW frames' outputs outstanding
+        if relative_key(m.topic) == keymod.SIM_CLOCK:
+            self.recorded_clock = True
+        self.maybe_clock(m.log_time_ns)
+        pub.put(m.data)
+        self.sent += 1
+        self.runtime.counters.add("replayed")
+        with self.cond:
+            self.last_sent_s = time.monotonic()
+            self.clock.sent(m.log_time_ns, self.last_sent_s)
+        if self.lockstep_keys:
+            self.expect(m.publish_time_ns)
+        self.show_progress()
         return True
 
 
@@ -385,8 +453,18 @@ def main(argv: list[str] | None = None) -> int:
     replayer.span = (start_ns, min(end_ns, span[1]) if end_ns is not None else span[1])
     runtime.bus.serve(runtime.keys.singleton_service("replay", "control"), replayer.on_control)
     runtime.info.update({"file": str(args.file), "rate": f"{replayer.options.rate:g}"})
+    checked: CheckedPlanner | None = None
     if args.check:
         replayer.prepare_check(reader, start_ns, end_ns)
+        checked = CheckedPlanner(runtime, args, replayer.setup)
+        try:
+            checked.start()
+        except CheckError as exc:
+            print(f"retrace replay: --check: {exc}", file=sys.stderr)
+            checked.close()
+            runtime.close()
+            return 2
+        print(f"retrace replay: checking {checked.description}", file=sys.stderr)
     # Declare the publishers first, so that subscribers can be waited for before the first put.
     for channel in reader.summary_channels():
         if replayer.want(channel):
@@ -407,6 +485,8 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         elapsed = time.monotonic() - started
         replayer.show_progress(force=True)
+        if checked is not None:
+            checked.close()
         runtime.close()
     played_s = (replayer.span[1] - replayer.span[0]) / 1e9
     print(f"retrace replay: {replayer.sent} messages in {elapsed:.2f} s "
@@ -421,6 +501,9 @@ def main(argv: list[str] | None = None) -> int:
         report = compare_outputs(replayer.expected, replayer.received, args.tolerance)
         for line in report.summary_lines():
             print(line, file=sys.stderr)
+        if replayer.skipped_frames or replayer.late_sent:
+            print(f"check: the live planner took {replayer.late_sent} frames late (sent where it took them) and "
+                  f"skipped {replayer.skipped_frames} (not sent)", file=sys.stderr)
         if replayer.lockstep_timeouts:
             print(f"check: {replayer.lockstep_timeouts} frames' outputs did not all come back "
                   f"(dropped on the way, or later than --check-timeout)",

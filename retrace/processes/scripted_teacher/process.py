@@ -1,20 +1,22 @@
 """``retrace teach-drive``: stand-in for the person driving a teach run in simulation.
 
-Follows a planned route (built-in, short, or a TOML plan) on ``sim/ground_truth`` and publishes
-``cmd_vel`` at 50 Hz of the process clock (run with ``--sim-time``), like `retrace teleop` would;
-stops and exits 0 at the end of the plan. Exits 1 if ground truth stops arriving.
+Follows a planned route (built-in, short, or a TOML plan) on ``sim/ground_truth``: a ``cmd_vel``
+for each ground-truth message (50 Hz of sim time; run with ``--sim-time``), stamped with its
+stamp, like `retrace teleop` would drive; stops and exits 0 at the end of the plan. Exits 1 if
+ground truth stops arriving for a second of the process clock.
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
-import threading
 
 from retrace import messages
 from retrace.bus import keys
 from retrace.demo.route_plan import builtin_route, expand, load_route_plan, short_route
 from retrace.demo.scripted_teach import FollowerState, TeachDriveParams, teach_command
+from retrace.runtime.inputs import Inputs, fifo
+from retrace.runtime.pace import PaceReporter
 from retrace.runtime.process import ProcessRuntime, add_process_arguments
 
 RATE_HZ = 50.0
@@ -45,36 +47,33 @@ def main(argv: list[str] | None = None) -> int:
     runtime = ProcessRuntime("teach_drive", args)
     path = expand(plan_from_name(args.route))
     params = dataclasses.replace(TeachDriveParams(), speed_mps=args.speed_mps)
-    latest: list[messages.GroundTruth] = []
-    lock = threading.Lock()
-
-    def on_truth(truth: messages.GroundTruth) -> None:
-        with lock:
-            latest[:] = [truth]
-
-    runtime.bus.subscribe(keys.SIM_GROUND_TRUTH, messages.GroundTruth, on_truth)
+    inputs = Inputs(runtime.bus)
+    truths = inputs.add(keys.SIM_GROUND_TRUTH, messages.GroundTruth, fifo(50))
     cmd = runtime.bus.publisher(keys.CMD_VEL, messages.VelocityCommand, command=True)
+    PaceReporter(runtime)  # a lockstep simulator waits for it to be up before sim time starts
     follower = FollowerState()
     runtime.state = "waiting for ground truth"
     code, stop_ticks = 0, 0
+    last_truth_ns: int | None = None
     try:
-        for now_ns in runtime.clock.ticks(1.0 / RATE_HZ, runtime.stop_event):
-            with lock:
-                truth = latest[0] if latest else None
-            if truth is None:
-                continue
-            if (now_ns - truth.stamp_ns) / 1e9 > GROUND_TRUTH_TIMEOUT_S:
-                runtime.log.error("ground truth is %.1f s old: stopping", (now_ns - truth.stamp_ns) / 1e9)
+        while not runtime.stop_event.is_set() and stop_ticks < RATE_HZ // 2:  # half a second of zeros, then leave
+            inputs.wait(0.1)
+            for truth in truths.take_all():
+                if last_truth_ns is not None and truth.stamp_ns <= last_truth_ns:
+                    continue
+                last_truth_ns = truth.stamp_ns
+                vx, omega, follower = teach_command(path, follower, truth.x_m, truth.y_m, truth.yaw_rad, params)
+                runtime.state = "finished" if follower.done else "driving"
+                runtime.info["plan_index"] = f"{follower.index}/{len(path.x_m) - 1}"
+                cmd.put(messages.VelocityCommand(cmd.next_seq(), truth.stamp_ns, "base_link", vx, omega,
+                                                 "teach-script"))
+                if follower.done:
+                    stop_ticks += 1
+            now_ns = runtime.now_ns()
+            if last_truth_ns is not None and (now_ns - last_truth_ns) / 1e9 > GROUND_TRUTH_TIMEOUT_S:
+                runtime.log.error("ground truth is %.1f s old: stopping", (now_ns - last_truth_ns) / 1e9)
                 code = 1
                 break
-            vx, omega, follower = teach_command(path, follower, truth.x_m, truth.y_m, truth.yaw_rad, params)
-            runtime.state = "finished" if follower.done else "driving"
-            runtime.info["plan_index"] = f"{follower.index}/{len(path.x_m) - 1}"
-            cmd.put(messages.VelocityCommand(cmd.next_seq(), now_ns, "base_link", vx, omega, "teach-script"))
-            if follower.done:
-                stop_ticks += 1
-                if stop_ticks >= RATE_HZ // 2:  # half a second of zeros, then leave
-                    break
     finally:
         runtime.close()
     return code

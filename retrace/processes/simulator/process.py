@@ -1,7 +1,7 @@
 """``retrace sim``: the simulated Jackal — the robot, its MCU over a pty, the sim clock and ground truth.
 
-Loop (fixed step 5 ms of sim time, 200 Hz, paced against the wall clock at ``--rate``× real time;
-``--rate 0`` runs as fast as the CPU allows):
+Loop (fixed step 5 ms of sim time, 200 Hz, never faster than ``--rate``× real time; ``--rate 0``
+sets no limit):
 
 1. read the emulated MCU's wheel targets (``SimulatedWheels``, the ``WheelModel`` the emulator
    drives) and turn them into the references (vx_r, ω_r) with the Jackal kinematics;
@@ -14,6 +14,14 @@ Loop (fixed step 5 ms of sim time, 200 Hz, paced against the wall clock at ``--r
    ``world``) every 20 ms of sim time. Sim time starts at :data:`SIM_EPOCH_NS` (1 s), never 0,
    because 0 means "no clock yet" to the processes running with ``--sim-time``.
 
+``--lockstep NAME,…`` paces the simulation by the pipeline (lockstep, see ``retrace.sim.pacing``):
+sim time starts once every named participant has reported on ``sim/pace``, and advances only
+while they keep up: the camera (``camera``) has rendered its frame, the planner (``planner``) has
+taken every frame a reorder window behind, the driver (``jackal_driver``) has written the command
+answering each odometry message (``cmd_vel`` with ``--direct``: the simulator has received it).
+While it holds, the emulated MCU keeps serving the driver at the held time. Without it the
+simulation runs by the wall clock alone, whether or not the pipeline keeps up.
+
 ``--direct`` skips the MCU: the simulator then takes ``cmd_vel`` itself (it stops 0.5 s of sim time
 after the last command arrived) and publishes ``odom`` from its wheel odometry, for fast closed-loop runs without a
 driver. All randomness comes from ``--seed``: the same seed gives the same trajectory.
@@ -22,27 +30,30 @@ driver. All randomness comes from ``--seed``: the same seed gives the same traje
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import math
+import os
+import select
 import threading
 import time
+from collections.abc import Callable
 from typing import Any
 
 from retrace import messages
 from retrace.bus import keys
 from retrace.jackal.kinematics import WHEEL_RADIUS_M, wheel_speeds_from_twist
 from retrace.runtime.process import ProcessRuntime, add_process_arguments
+from retrace.sim.pacing import SIMULATOR, LagMeter, Lockstep
 from retrace.sim.robot import STEP_S, SimulatedRobot
+from retrace.sim.schedule import CLOCK_EVERY_STEPS, GROUND_TRUTH_EVERY_STEPS, ODOM_EVERY_STEPS, SIM_EPOCH_NS, STEP_NS
 from retrace.sim.terrain import TERRAINS, TerrainMap
 from retrace.sim.wheels import SimulatedWheels
 from retrace.sim.world import WorldError, load_world
 
-#: Sim time of the first step, ns (non-zero: BusClock treats 0 as "no clock yet").
-SIM_EPOCH_NS = 1_000_000_000
-CLOCK_EVERY_STEPS = 2          # 10 ms
-GROUND_TRUTH_EVERY_STEPS = 4   # 20 ms, 50 Hz
-ODOM_EVERY_STEPS = 4
 DIRECT_COMMAND_TIMEOUT_S = 0.5
+#: --direct --lockstep: the participant that stands for commands the simulator takes itself.
+DIRECT_PARTICIPANT = "cmd_vel"
 
 
 def _pose(text: str) -> tuple[float, float, float]:
@@ -55,6 +66,16 @@ def _pose(text: str) -> tuple[float, float, float]:
     return x, y, yaw
 
 
+def _names(text: str) -> tuple[str, ...]:
+    names = tuple(n.strip() for n in text.split(",") if n.strip())
+    try:
+        for name in names:
+            keys.check_chunk(name)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return names
+
+
 def build_parser() -> argparse.ArgumentParser:
     """Command-line options of the simulator."""
     parser = argparse.ArgumentParser(prog="retrace sim", description=__doc__,
@@ -64,7 +85,15 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--world", default=None, metavar="FILE", help="world TOML file (default: built-in)")
     parser.add_argument("--seed", type=int, default=0, help="seed of every random layer (default 0)")
     parser.add_argument("--rate", type=float, default=1.0,
-                        help="sim seconds per wall second (default 1; 0 = as fast as possible)")
+                        help="at most this many sim seconds per wall second (default 1; 0: no limit)")
+    parser.add_argument("--lockstep", type=_names, default=(), metavar="NAME,…",
+                        help="wait for these participants (their process names: camera, planner, "
+                             "jackal_driver; cmd_vel with --direct): sim time moves only while they keep up")
+    parser.add_argument("--lockstep-timeout-s", type=float, default=5.0,
+                        help="a participant that holds the simulation this long (wall time) is skipped "
+                             "until it reports again (default 5)")
+    parser.add_argument("--lockstep-start-timeout-s", type=float, default=60.0,
+                        help="start without the participants that have not reported after this long (default 60)")
     parser.add_argument("--pty-link", default=None, metavar="PATH",
                         help="symlink to the emulated MCU's pty (give it to jackal-driver --port)")
     parser.add_argument("--start-pose", type=_pose, default=None, metavar="X,Y,YAW",
@@ -95,8 +124,9 @@ class DirectCommands:
     command stamped on another clock can neither be refused for ever nor hold the wheels turning.
     """
 
-    def __init__(self, wheels: SimulatedWheels) -> None:
+    def __init__(self, wheels: SimulatedWheels, on_command: Callable[[int], None] | None = None) -> None:
         self.wheels = wheels
+        self.on_command_stamp = on_command
         self._lock = threading.Lock()
         self._now_s = 0.0
         self._latest: tuple[float, float, float] | None = None  # (arrival sim s, vx, ω)
@@ -105,6 +135,8 @@ class DirectCommands:
         """Keep the newest command and when it arrived."""
         with self._lock:
             self._latest = (self._now_s, cmd.vx_mps, cmd.omega_radps)
+        if self.on_command_stamp is not None:  # lockstep: the command answering our odometry came
+            self.on_command_stamp(cmd.stamp_ns)
 
     def apply(self, now_s: float) -> None:
         """Set the wheel targets from the newest command, or zero if it is older than the timeout."""
@@ -117,14 +149,17 @@ class DirectCommands:
             self.wheels.set_targets(*wheel_speeds_from_twist(latest[1], latest[2]))
 
 
-def _make_emulator(wheels: SimulatedWheels, link: str | None, runtime: ProcessRuntime, imu_rate_hz: float = 0.0) -> Any:
+def _make_emulator(wheels: SimulatedWheels, link: str | None, runtime: ProcessRuntime,
+                   imu_rate_hz: float = 0.0) -> Any:
     """The MCU emulator on a fresh pty (None if the emulator module is not installed)."""
     try:
         emulator_mod = importlib.import_module("retrace.jackal.emulator")
     except ImportError as exc:
         runtime.log.error("MCU emulator unavailable (%s): use --direct", exc)
         return None
-    emulator = emulator_mod.McuEmulator(wheels, emulator_mod.EmulatorConfig(imu_rate_hz=imu_rate_hz))
+    # The driver runs on sim time too: the MCU's clock is the host's (exact stamps, Feedback on a grid).
+    emulator = emulator_mod.McuEmulator(wheels, emulator_mod.EmulatorConfig(imu_rate_hz=imu_rate_hz,
+                                                                             clock_is_host_time=True))
     path = emulator.open(link)
     runtime.info["pty"] = str(link or path)
     runtime.log.info("emulated MCU on %s%s", path, f" (link {link})" if link else "")
@@ -136,6 +171,8 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     if args.rate < 0 or not math.isfinite(args.rate):
         raise SystemExit("retrace sim: --rate must be ≥ 0")
+    if not (args.lockstep_timeout_s > 0 and args.lockstep_start_timeout_s > 0):
+        raise SystemExit("retrace sim: --lockstep-timeout-s and --lockstep-start-timeout-s must be positive")
     try:
         world = load_world(args.world)
     except WorldError as exc:
@@ -147,57 +184,208 @@ def main(argv: list[str] | None = None) -> int:
                            gyro_heading=args.gyro_heading)
     wheels = SimulatedWheels(robot)
     runtime.info.update({"terrain": terrain_map.default, "seed": str(args.seed), "rate": str(args.rate),
-                         "world": world.name})
-    clock_pub = runtime.bus.publisher(keys.SIM_CLOCK, messages.Clock)
-    truth_pub = runtime.bus.publisher(keys.SIM_GROUND_TRUTH, messages.GroundTruth)
-    direct = DirectCommands(wheels) if args.direct else None
-    odom_pub = runtime.bus.publisher(keys.ODOM, messages.WheelOdometry) if direct else None
-    if direct:
-        runtime.bus.subscribe(keys.CMD_VEL, messages.VelocityCommand, direct.on_command)
-    emulator = None if direct else _make_emulator(wheels, args.pty_link, runtime, args.imu_rate_hz)
+                         "world": world.name, "lockstep": ",".join(args.lockstep)})
+    loop = SimLoop(runtime, robot, wheels, args)
     runtime.state = "running"
     try:
-        _run(runtime, robot, wheels, emulator, direct, clock_pub, truth_pub, odom_pub, args.rate)
+        loop.run()
     finally:
-        if emulator is not None:
-            emulator.stop()
+        loop.close()
         runtime.close()
     return 0
 
 
-def _run(runtime: ProcessRuntime, robot: SimulatedRobot, wheels: SimulatedWheels, emulator: Any,
-         direct: DirectCommands | None, clock_pub: Any, truth_pub: Any, odom_pub: Any, rate: float) -> None:
-    """The fixed-step loop, paced at ``rate``× real time."""
-    step = 0
-    wall_start = time.monotonic()
-    sim_start_s = SIM_EPOCH_NS / 1e9
-    while not runtime.stop_event.is_set():
-        now_ns = SIM_EPOCH_NS + round(step * STEP_S * 1e9)
+class SimLoop:
+    """The fixed-step loop: physics, the emulated MCU, clock and ground truth, paced by the wall
+    clock (``--rate``) and, with ``--lockstep``, by the pipeline."""
+
+    def __init__(self, runtime: ProcessRuntime, robot: SimulatedRobot, wheels: SimulatedWheels,
+                 args: argparse.Namespace) -> None:
+        self.runtime, self.robot, self.wheels, self.rate = runtime, robot, wheels, args.rate
+        self._now_ns = SIM_EPOCH_NS  # the step being taken (pace callbacks read it)
+        bus = runtime.bus
+        self.clock_pub = bus.publisher(keys.SIM_CLOCK, messages.Clock)
+        self.truth_pub = bus.publisher(keys.SIM_GROUND_TRUTH, messages.GroundTruth)
+        self.lockstep = Lockstep(args.lockstep, args.lockstep_timeout_s) if args.lockstep else None
+        self.start_timeout_s = args.lockstep_start_timeout_s
+        self.lags = LagMeter()
+        self._cond = threading.Condition()
+        self._wake_r, self._wake_w = os.pipe()  # a pace report wakes a loop waiting on the pty
+        os.set_blocking(self._wake_w, False)
+        self.direct = DirectCommands(wheels, self._on_direct_command) if args.direct else None
+        self.odom_pub = bus.publisher(keys.ODOM, messages.WheelOdometry) if self.direct else None
+        if self.direct:
+            bus.subscribe(keys.CMD_VEL, messages.VelocityCommand, self.direct.on_command)
+        bus.subscribe(f"{keys.SIM_PACE}/*", messages.Pace, self._on_pace)
+        self.emulator = None if self.direct else _make_emulator(wheels, args.pty_link, runtime, args.imu_rate_hz)
+        self._last_clock_ns = 0
+        self._sent_feedback_s: float | None = None
+        self.hold_wall_s = 0.0
+
+    # ------------------------------------------------------------------ pacing input
+    def _on_pace(self, pace: messages.Pace) -> None:
+        with self._cond:
+            self.lags.on_pace(pace, self._now_ns)
+            if self.lockstep is not None:
+                self.lockstep.on_pace(pace)
+            self._cond.notify_all()
+        with contextlib.suppress(OSError):
+            os.write(self._wake_w, b"p")
+
+    def _on_direct_command(self, stamp_ns: int) -> None:
+        self._on_pace(messages.Pace(0, 0, "", DIRECT_PARTICIPANT, upstream=SIMULATOR, handled_ns=stamp_ns))
+
+    # ------------------------------------------------------------------ the loop
+    def run(self) -> None:
+        stop = self.runtime.stop_event
+        step = 0
+        if self.lockstep is not None and not self._wait_for_participants():
+            return
+        started_wall = wall_anchor = time.monotonic()
+        anchor_step = 0
+        while not stop.is_set():
+            now_ns = SIM_EPOCH_NS + step * STEP_NS
+            if self.lockstep is not None and not self._hold(now_ns):
+                break
+            self._step(step, now_ns)
+            step += 1
+            self.runtime.counters.add("steps")
+            wall = time.monotonic()
+            if self.rate > 0:
+                ahead_s = wall_anchor + ((step - anchor_step) * STEP_S) / self.rate - wall
+                if ahead_s > 0.002:
+                    stop.wait(ahead_s)
+                elif ahead_s < (-0.02 if self.lockstep is not None else -0.5):
+                    # behind (the pipeline held it, or the machine is busy): never burst to catch up
+                    if self.lockstep is None:
+                        self.runtime.counters.add("late_resync")
+                    wall_anchor, anchor_step = wall, step
+            if step % 200 == 0:  # once a second of sim time
+                elapsed = max(1e-9, time.monotonic() - started_wall)
+                self.runtime.info["real_time_factor"] = f"{step * STEP_S / elapsed:.2f}"
+                with self._cond:
+                    self.runtime.info.update(self.lags.summary())
+                self.runtime.info["hold_wall_s"] = f"{self.hold_wall_s:.2f}"
+        self.runtime.log.info("stopped at sim time %.3f s after %d steps", self._now_ns / 1e9, step)
+
+    def _step(self, step: int, now_ns: int) -> None:
         now_s = now_ns / 1e9
-        if direct is not None:
-            direct.apply(now_s)
-        if emulator is not None:
-            emulator.tick(now_s)
+        with self._cond:
+            self._now_ns = now_ns
+        if self.direct is not None:
+            self.direct.apply(now_s)
+        if self.emulator is not None:
+            self.emulator.tick(now_s)
+            self._note_feedback()
         if step % CLOCK_EVERY_STEPS == 0:
-            clock_pub.put(messages.Clock(clock_pub.next_seq(), now_ns, "", rate=rate))
+            self._publish_clock(now_ns)
         if step % GROUND_TRUTH_EVERY_STEPS == 0:
-            truth = robot.ground_truth()
-            truth_pub.put(messages.GroundTruth(truth_pub.next_seq(), now_ns, "world", truth.x_m, truth.y_m,
-                                               truth.yaw_rad, truth.vx_mps, truth.vy_mps, truth.omega_radps,
-                                               truth.terrain))
-        if odom_pub is not None and step % ODOM_EVERY_STEPS == 0:
-            _publish_odom(odom_pub, robot, now_ns)
-        wheels.step(STEP_S)
-        step += 1
-        runtime.counters.add("steps")
-        if rate > 0:
-            ahead_s = wall_start + (step * STEP_S) / rate - time.monotonic()
-            if ahead_s > 0.002:
-                runtime.stop_event.wait(ahead_s)
-            elif ahead_s < -0.5:  # fell far behind (machine busy): resynchronise, do not burst
-                runtime.counters.add("late_resync")
-                wall_start = time.monotonic() - (step * STEP_S) / rate
-    runtime.log.info("stopped at sim time %.3f s after %d steps", sim_start_s + step * STEP_S, step)
+            truth = self.robot.ground_truth()
+            self.truth_pub.put(messages.GroundTruth(
+                self.truth_pub.next_seq(), now_ns, "world", truth.x_m, truth.y_m, truth.yaw_rad, truth.vx_mps,
+                truth.vy_mps, truth.omega_radps, truth.terrain))
+        if self.odom_pub is not None and step % ODOM_EVERY_STEPS == 0:
+            _publish_odom(self.odom_pub, self.robot, now_ns)
+            self._sent(now_ns)
+        self.wheels.step(STEP_S)
+
+    def _publish_clock(self, now_ns: int) -> None:
+        if now_ns <= self._last_clock_ns:
+            return
+        # under lockstep the clock moves only with its messages: nobody runs it on during a hold
+        rate = 0.0 if self.lockstep is not None else self.rate
+        self.clock_pub.put(messages.Clock(self.clock_pub.next_seq(), now_ns, "", rate=rate))
+        self._last_clock_ns = now_ns
+
+    def _note_feedback(self) -> None:
+        sent = self.emulator.last_feedback_s if self.emulator is not None else None
+        if sent is not None and sent != self._sent_feedback_s:
+            self._sent_feedback_s = sent
+            self._sent(round(sent * 1e9))
+
+    def _sent(self, stamp_ns: int) -> None:
+        with self._cond:
+            self.lags.on_sent(stamp_ns)
+            if self.lockstep is not None:
+                self.lockstep.sim_sent_ns = stamp_ns
+
+    # ------------------------------------------------------------------ lockstep waits
+    def _wait_for_participants(self) -> bool:
+        """Hold sim time at its start until every participant has reported (False: stopped)."""
+        assert self.lockstep is not None
+        deadline = time.monotonic() + self.start_timeout_s
+        self._publish_clock(SIM_EPOCH_NS)
+        logged = 0.0
+        while not self.runtime.stop_event.is_set():
+            with self._cond:
+                missing = self.lockstep.missing()
+            if not missing:
+                self.runtime.log.info("lockstep with %s: starting", ", ".join(sorted(self.lockstep.participants)))
+                return True
+            now = time.monotonic()
+            if now > deadline:
+                for name in missing:
+                    self.runtime.counters.add("lockstep_timeouts")
+                    self.runtime.log.warning("lockstep: %s did not report within %.0f s: starting without it",
+                                             name, self.start_timeout_s)
+                    with self._cond:
+                        self.lockstep.give_up_waiting(name, "never reported")
+                continue
+            if now - logged > 10.0:
+                logged = now
+                self.runtime.log.info("lockstep: waiting for %s", ", ".join(missing))
+            self._serve(SIM_EPOCH_NS / 1e9, 0.05)
+        return False
+
+    def _hold(self, now_ns: int) -> bool:
+        """Wait until the participants let the simulation step to ``now_ns`` (False: stopped)."""
+        assert self.lockstep is not None
+        began: float | None = None
+        while True:
+            with self._cond:
+                verdict = self.lockstep.verdict(now_ns, time.monotonic())
+                timeouts = list(self.lockstep.timeouts)
+                self.lockstep.timeouts.clear()
+            for what in timeouts:
+                self.runtime.counters.add("lockstep_timeouts")
+                self.runtime.log.warning("lockstep: not waiting for %s (skipped until it reports again)", what)
+            if verdict.go:
+                break
+            if self.runtime.stop_event.is_set():
+                return False
+            if began is None:
+                began = time.monotonic()
+                self.runtime.counters.add("holds")
+                self.runtime.counters.add(f"held_by_{verdict.holder}")
+                self._publish_clock(now_ns)
+            self._serve(now_ns / 1e9, 0.05)
+        if began is not None:
+            self.hold_wall_s += time.monotonic() - began
+        return True
+
+    def _serve(self, now_s: float, timeout_s: float) -> None:
+        """Wait for a pace report or the driver's bytes, serving the emulated MCU at ``now_s``."""
+        fds = [self._wake_r]
+        master = getattr(self.emulator, "master_fd", None)
+        if master is not None:
+            fds.append(master)
+        try:
+            ready, _, _ = select.select(fds, [], [], timeout_s)
+        except (OSError, ValueError):
+            ready = []
+        if self._wake_r in ready:
+            with contextlib.suppress(OSError):
+                os.read(self._wake_r, 4096)
+        if self.emulator is not None:
+            self.emulator.tick(now_s)  # the driver's handshake and commands, at the held time
+            self._note_feedback()
+
+    def close(self) -> None:
+        if self.emulator is not None:
+            self.emulator.stop()
+        for fd in (self._wake_r, self._wake_w):
+            with contextlib.suppress(OSError):
+                os.close(fd)
 
 
 def _publish_odom(pub: Any, robot: SimulatedRobot, now_ns: int) -> None:
