@@ -47,17 +47,21 @@ class RunHealth:
     lockstep_holds: int = 0
     lockstep_timeouts: int = 0
     clock_jumps_held: int = 0
+    inputs_dropped: int = 0  # messages pushed out of any process's input queue (a flood, a stall)
+    messages_rejected: int = 0  # payloads that did not decode
     processes: int = 0
 
     @classmethod
     def from_statuses(cls, statuses: Iterable[messages.ProcessStatus], active_controller: str = "") -> RunHealth:
         """Health from every process's status reply."""
         fields: dict[str, Any] = {"processes": 0}
-        held = 0
+        held = dropped = rejected = 0
         for status in statuses:
             fields["processes"] += 1
             c, info = status.counters, status.info
             held += c.get("clock_jumps_held", 0)
+            dropped += sum(v for k, v in c.items() if k.endswith("_dropped"))
+            rejected += c.get("rejected", 0)
             if status.kind == "simulator":
                 rtf = info.get("real_time_factor")
                 fields["real_time_factor"] = float(rtf) if rtf else None
@@ -87,7 +91,7 @@ class RunHealth:
                 fields["frame_lag_ms"] = _lag(info, "frame_lag_ms")
             elif status.kind == "controller" and status.name == active_controller:
                 fields["zero_commands"] = c.get("zero_commands", 0)
-        fields["clock_jumps_held"] = held
+        fields.update(clock_jumps_held=held, inputs_dropped=dropped, messages_rejected=rejected)
         return cls(**fields)
 
     @property
@@ -128,6 +132,10 @@ def format_health(phase: str, health: RunHealth) -> str:
         f"{health.frames_dropped} dropped); driver watchdog trips {health.watchdog_trips}, stale commands "
         f"refused {health.stale_commands_refused}, commands rejected {health.rejected_commands}",
     ]
+    if health.inputs_dropped or health.messages_rejected or health.clock_jumps_held:
+        lines.append(f"  refused from outside the loop: {health.inputs_dropped} messages dropped from input "
+                     f"queues, {health.messages_rejected} undecodable, {health.clock_jumps_held} absurd clock "
+                     "messages ignored")
     problems = health.problems
     lines.append(f"  FLAGGED: {'; '.join(problems)}" if problems else "  clean: nothing refused, tripped or lost")
     return "\n".join(lines)

@@ -151,7 +151,7 @@ def _wait(predicate: Callable[[], bool], timeout_s: float, phase: Phase, what: s
 
 
 #: The processes of the loop a demo's simulator waits for (their names), besides the command sources.
-LOOP_PARTICIPANTS = ("camera", "planner", "jackal_driver")
+LOOP_PARTICIPANTS = ("recorder", "camera", "planner", "jackal_driver")
 
 
 def _common_sim(phase: Phase, opts: DemoOptions, seed: int, start: tuple[float, float, float],

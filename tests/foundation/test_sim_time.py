@@ -11,7 +11,7 @@ import pytest
 from retrace import messages
 from retrace.bus import keys
 from retrace.runtime import clock as clock_module
-from retrace.runtime.clock import MAX_EXTRAPOLATION_NS, BusClock, SimTime
+from retrace.runtime.clock import BusClock, SimTime
 from tests.conftest import wait_for
 
 MS = 1_000_000

@@ -196,15 +196,18 @@ ODOM_KEPT = 100
 
 def _run_on_references(runtime: ProcessRuntime, controller: Controller,
                        publish: Callable[[int, Command], None], period_s: float) -> None:
-    """A command for each reference with the odometry of its stamp, stamped with it; while no
-    reference comes, one every FALLBACK_PERIODS periods of the process clock."""
+    """A command for each reference with the odometry of its stamp, stamped with it; once
+    references have come and stop, one every FALLBACK_PERIODS periods of the process clock
+    (zero once the inputs are stale). Before the first reference it says nothing: a selector
+    cannot pick a controller that has never answered the planner."""
     inputs = Inputs(runtime.bus)
     odom_in = inputs.add(keys.ODOM, messages.WheelOdometry, fifo(ODOM_KEPT))
     ref_in = inputs.add(keys.PLANNER_REFERENCE, messages.Reference, fifo(ODOM_KEPT))
+    PaceReporter(runtime)  # subscribed: a lockstep simulator may start
     odometry: collections.OrderedDict[int, messages.WheelOdometry] = collections.OrderedDict()
     waiting: collections.deque[messages.Reference] = collections.deque(maxlen=ODOM_KEPT)
     period_ns = round(period_s * 1e9)
-    last_command_ns = runtime.now_ns()
+    last_command_ns: int | None = None
     while not runtime.stop_event.is_set():
         inputs.wait(period_s)
         for odom in odom_in.take_all():
@@ -225,7 +228,8 @@ def _run_on_references(runtime: ProcessRuntime, controller: Controller,
             publish(ref.stamp_ns, controller.tick(runtime.now_ns(), odom, ref))
             last_command_ns = runtime.now_ns()
         now_ns = runtime.now_ns()
-        if now_ns - last_command_ns >= FALLBACK_PERIODS * period_ns:  # no reference: judge what there is
+        if last_command_ns is not None and now_ns - last_command_ns >= FALLBACK_PERIODS * period_ns:
+            # references stopped: judge what there is
             runtime.counters.add("fallback_commands")
             publish(now_ns, controller.tick(now_ns))
             last_command_ns = now_ns
@@ -266,11 +270,11 @@ def main(argv: list[str] | None = None) -> int:
         bus.subscribe(keys.CMD_VEL, messages.VelocityCommand, controller.on_applied)
         bus.subscribe(keys.CONTROL_ACTIVE, messages.ActiveController, controller.on_active)
         bus.serve(runtime.keys.service(KIND, runtime.name, bus.instance, "gains"), controller.on_gains)
-        PaceReporter(runtime)  # a lockstep simulator waits for it to be up before sim time starts
         runtime.state = "running"
         if args.trigger == "clock":
             bus.subscribe(keys.ODOM, messages.WheelOdometry, controller.on_odom)
             bus.subscribe(keys.PLANNER_REFERENCE, messages.Reference, controller.on_reference)
+            PaceReporter(runtime)  # a lockstep simulator waits for it to be up before sim time starts
             for now_ns in runtime.clock.ticks(period_s, runtime.stop_event):
                 publish(now_ns, controller.tick(now_ns))
         else:

@@ -148,6 +148,7 @@ class JackalDriver:
         self._next_status_s = 0.0
         self._next_wifi_s = 0.0
         self._was_synced = False
+        self._latched = False  # the odometer was latched for the current session
         self.odom_pub = runtime.bus.publisher(keys.ODOM, messages.WheelOdometry)
         self.status_pub = runtime.bus.publisher(keys.STATUS, messages.RobotStatus)
         runtime.bus.subscribe(keys.CMD_VEL, messages.VelocityCommand, self.on_command)
@@ -278,6 +279,10 @@ class JackalDriver:
         clock = self.clock_s() if self.sim_time else now
         for frame in self.parser.feed(data):
             reaction = self.session.on_frame(frame, now, self.runtime.now_ns(), clock)
+            if self.session.synced != self._latched:  # a session starts: odometry from zero, before its
+                self._latched = self.session.synced  # first Feedback, wherever that falls in the bytes read
+                if self._latched:
+                    self.odometer.relatch()
             self._write_all(reaction.writes)
             if reaction.error:
                 self.warn.warning("decode", "dropped a malformed payload: %s", reaction.error)
@@ -401,7 +406,6 @@ class JackalDriver:
                               self.session.subscribers["cmd_drive"].topic_id,
                               self.session.publishers["feedback"].topic_id,
                               getattr(self.session.publishers.get("status"), "topic_id", None))
-                self.odometer.relatch()
                 self.pace.announce()
             else:
                 self.log.warning("session down (%s)", self.session.state)

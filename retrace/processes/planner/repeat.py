@@ -103,7 +103,8 @@ class RepeatPlanner:
         self.setup_pub = bus.publisher(keys.PLANNER_SETUP, messages.PlannerSetup)
         window_ns = round(config.reorder_window_s * 1e9)
         self.order: InputOrder[messages.Image] = InputOrder(window_ns, config.max_waiting_frames)
-        self.pace = PaceReporter(runtime, upstream=keys.CAMERA_IMAGE, window_ns=window_ns)
+        # joins the lockstep once its inputs are subscribed (announce())
+        self.pace = PaceReporter(runtime, upstream=keys.CAMERA_IMAGE, window_ns=window_ns, announce=False)
         self.odom_stamps, self.frame_stamps = StampJumps(MAX_STAMP_JUMP_NS), StampJumps(MAX_STAMP_JUMP_NS)
         self.frame_lags_ns: collections.deque[int] = collections.deque(maxlen=1000)
         self.next_setup_s = 0.0
@@ -239,6 +240,7 @@ def main(argv: list[str] | None = None) -> int:
     inputs = Inputs(runtime.bus)
     odometry = inputs.add(keys.ODOM, messages.WheelOdometry, fifo(ODOM_QUEUE))
     frames = inputs.add(keys.CAMERA_IMAGE, messages.Image, fifo(FRAME_QUEUE))
+    planner.pace.announce()
     runtime.state = planner.localiser.state
     planner.publish_state(planner.localiser.state, planner.localiser.reason, runtime.now_ns())
     runtime.log.info("repeating route %s: %d keyframes, %.2f m/s", route.path, planner.localiser.count,

@@ -58,10 +58,10 @@ def main(argv: list[str] | None = None) -> int:
     odometry = OdometryHistory()  # each keyframe gets the pose at its image's stamp
     window_ns = round(config.reorder_window_s * 1e9)
     order: InputOrder[messages.Image] = InputOrder(window_ns, config.max_waiting_frames)
-    pace = PaceReporter(runtime, upstream=keys.CAMERA_IMAGE, window_ns=window_ns)
     inputs = Inputs(runtime.bus)
     odom_in = inputs.add(keys.ODOM, messages.WheelOdometry, fifo(1000))
     frame_in = inputs.add(keys.CAMERA_IMAGE, messages.Image, fifo(64))
+    pace = PaceReporter(runtime, upstream=keys.CAMERA_IMAGE, window_ns=window_ns)  # once subscribed
 
     def publish_state(state: str, reason: str = "") -> None:
         state_pub.put(messages.PlannerState(state_pub.next_seq(), runtime.now_ns(), "", state, str(args.route),

@@ -22,6 +22,7 @@ from retrace.recording.writer import (
     RecordingError,
     RecordingWriter,
 )
+from retrace.runtime.pace import PaceReporter
 from retrace.runtime.process import ProcessRuntime, add_process_arguments
 
 DEFAULT_DIRECTORY = Path("recordings")
@@ -149,6 +150,7 @@ def main(argv: list[str] | None = None) -> int:
     for key in keys:
         runtime.bus.subscribe_raw(key if key.startswith("retrace/") else runtime.keys.data(key), on_sample)
     runtime.info.update({"output": str(output), "keys": " ".join(keys)})
+    PaceReporter(runtime)  # a lockstep simulator starts once it records, so nothing is missed
     runtime.state = "recording"
     started = time.monotonic()
     log.info("recording %s into %s", ", ".join(keys), writer.part)

@@ -52,6 +52,12 @@ from retrace.sim.wheels import SimulatedWheels
 from retrace.sim.world import WorldError, load_world
 
 DIRECT_COMMAND_TIMEOUT_S = 0.5
+#: While the simulation holds, sim/clock is repeated this often (wall time).
+CLOCK_REPEAT_S = 0.1
+#: Lockstep starts this long (wall time) after the last participant reported.
+START_SETTLE_S = 0.3
+#: Before the start the simulator holds this much before its first step's time.
+START_MARGIN_NS = 1_000_000
 #: --direct --lockstep: the participant that stands for commands the simulator takes itself.
 DIRECT_PARTICIPANT = "cmd_vel"
 
@@ -219,6 +225,7 @@ class SimLoop:
         bus.subscribe(f"{keys.SIM_PACE}/*", messages.Pace, self._on_pace)
         self.emulator = None if self.direct else _make_emulator(wheels, args.pty_link, runtime, args.imu_rate_hz)
         self._last_clock_ns = 0
+        self._clock_published_s = -1e9
         self._sent_feedback_s: float | None = None
         self.hold_wall_s = 0.0
 
@@ -289,9 +296,11 @@ class SimLoop:
             self._sent(now_ns)
         self.wheels.step(STEP_S)
 
-    def _publish_clock(self, now_ns: int) -> None:
-        if now_ns <= self._last_clock_ns:
+    def _publish_clock(self, now_ns: int, again: bool = False) -> None:
+        """sim/clock at ``now_ns`` (``again``: even if already published, for late joiners)."""
+        if now_ns < self._last_clock_ns or (now_ns == self._last_clock_ns and not again):
             return
+        self._clock_published_s = time.monotonic()
         # under lockstep the clock moves only with its messages: nobody runs it on during a hold
         rate = 0.0 if self.lockstep is not None else self.rate
         self.clock_pub.put(messages.Clock(self.clock_pub.next_seq(), now_ns, "", rate=rate))
@@ -311,15 +320,23 @@ class SimLoop:
 
     # ------------------------------------------------------------------ lockstep waits
     def _wait_for_participants(self) -> bool:
-        """Hold sim time at its start until every participant has reported (False: stopped)."""
+        """Hold sim time just before its start until every participant has reported, the last one
+        START_SETTLE_S ago (so that everyone's subscriptions have reached everyone: the first
+        odometry must not be lost), serving the driver's handshake meanwhile (False: stopped)."""
         assert self.lockstep is not None
         deadline = time.monotonic() + self.start_timeout_s
-        self._publish_clock(SIM_EPOCH_NS)
+        before_start_ns = SIM_EPOCH_NS - START_MARGIN_NS  # no Feedback is due yet: it comes at the start
+        self._publish_clock(before_start_ns)
         logged = 0.0
+        complete_since: float | None = None
         while not self.runtime.stop_event.is_set():
             with self._cond:
                 missing = self.lockstep.missing()
-            if not missing:
+            if missing:
+                complete_since = None
+            elif complete_since is None:
+                complete_since = time.monotonic()
+            elif time.monotonic() - complete_since >= START_SETTLE_S:
                 self.runtime.log.info("lockstep with %s: starting", ", ".join(sorted(self.lockstep.participants)))
                 return True
             now = time.monotonic()
@@ -331,10 +348,10 @@ class SimLoop:
                     with self._cond:
                         self.lockstep.give_up_waiting(name, "never reported")
                 continue
-            if now - logged > 10.0:
+            if missing and now - logged > 10.0:
                 logged = now
                 self.runtime.log.info("lockstep: waiting for %s", ", ".join(missing))
-            self._serve(SIM_EPOCH_NS / 1e9, 0.05)
+            self._serve(before_start_ns / 1e9, 0.05)
         return False
 
     def _hold(self, now_ns: int) -> bool:
@@ -364,7 +381,11 @@ class SimLoop:
         return True
 
     def _serve(self, now_s: float, timeout_s: float) -> None:
-        """Wait for a pace report or the driver's bytes, serving the emulated MCU at ``now_s``."""
+        """Wait for a pace report or the driver's bytes, serving the emulated MCU at ``now_s``; the
+        held time is published again every CLOCK_REPEAT_S, so a process that joins during a hold
+        knows what time it is."""
+        if time.monotonic() - self._clock_published_s > CLOCK_REPEAT_S:
+            self._publish_clock(round(now_s * 1e9), again=True)
         fds = [self._wake_r]
         master = getattr(self.emulator, "master_fd", None)
         if master is not None:
