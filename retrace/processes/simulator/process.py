@@ -16,7 +16,7 @@ Loop (fixed step 5 ms of sim time, 200 Hz, paced against the wall clock at ``--r
 
 ``--direct`` skips the MCU: the simulator then takes ``cmd_vel`` itself (it stops 0.5 s of sim time
 after the last command arrived) and publishes ``odom`` from its wheel odometry, for fast closed-loop runs without a
-driver. All randomness comes from ``--seed``: the same seed gives the same trajectory.
+driver. ``--ros2 ENDPOINT`` skips it too: the simulator is then a ROS 2 Jackal over rmw_zenoh (``sim.ros2_robot``). All randomness comes from ``--seed``: the same seed gives the same trajectory.
 """
 
 from __future__ import annotations
@@ -77,6 +77,10 @@ def build_parser() -> argparse.ArgumentParser:
                         help="the emulated MCU publishes imu/data_raw (the true yaw rate) at this rate (0: not)")
     parser.add_argument("--direct", action="store_true",
                         help="no MCU/driver: take cmd_vel directly and publish odom")
+    parser.add_argument("--ros2", default=None, metavar="ENDPOINT",
+                        help="no MCU: be a ROS 2 Jazzy Jackal over rmw_zenoh, a Zenoh router on ENDPOINT "
+                             "(drive it with retrace ros2-bridge --ros2-connect ENDPOINT; see sim/ros2_robot.py)")
+    parser.add_argument("--ros2-namespace", default="j100_0000", help="its ROS namespace (default j100_0000)")
     add_process_arguments(parser, default_name="sim")
     return parser
 
@@ -150,9 +154,10 @@ def main(argv: list[str] | None = None) -> int:
                          "world": world.name})
     clock_pub = runtime.bus.publisher(keys.SIM_CLOCK, messages.Clock)
     truth_pub = runtime.bus.publisher(keys.SIM_GROUND_TRUTH, messages.GroundTruth)
-    direct = DirectCommands(wheels) if args.direct else None
-    odom_pub = runtime.bus.publisher(keys.ODOM, messages.WheelOdometry) if direct else None
-    if direct:
+    ros2 = _ros2_robot(wheels, runtime, args) if args.ros2 else None
+    direct = ros2 or (DirectCommands(wheels) if args.direct else None)
+    odom_pub = ros2.odometry if ros2 else runtime.bus.publisher(keys.ODOM, messages.WheelOdometry) if direct else None
+    if direct and not ros2:
         runtime.bus.subscribe(keys.CMD_VEL, messages.VelocityCommand, direct.on_command)
     emulator = None if direct else _make_emulator(wheels, args.pty_link, runtime, args.imu_rate_hz)
     runtime.state = "running"
@@ -161,8 +166,16 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         if emulator is not None:
             emulator.stop()
+        if ros2 is not None:
+            ros2.close()
         runtime.close()
     return 0
+
+
+def _ros2_robot(wheels: SimulatedWheels, runtime: ProcessRuntime, args: argparse.Namespace) -> Any:
+    from retrace.sim.ros2_robot import Ros2Robot
+
+    return Ros2Robot(wheels, runtime, args.ros2, args.ros2_namespace)
 
 
 def _run(runtime: ProcessRuntime, robot: SimulatedRobot, wheels: SimulatedWheels, emulator: Any,
