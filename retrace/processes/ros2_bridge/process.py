@@ -43,8 +43,9 @@ from retrace.runtime.process import ProcessRuntime, add_process_arguments
 
 KIND = "ros2_bridge"
 CHECK_PERIOD_S = 0.005
-#: The watchdog trips this much early, so the zero is on the wire within --watchdog-s (as the driver).
-WATCHDOG_MARGIN_S = 3 * CHECK_PERIOD_S
+#: The watchdog trips this much early, so that the zero reaches the robot (one more hop than the
+#: driver's serial port: the robot's router) within --watchdog-s.
+WATCHDOG_MARGIN_S = 5 * CHECK_PERIOD_S
 STATUS_PERIOD_S = 1.0
 #: Odometry older than this (wall time since it arrived) means the robot's side is gone.
 ODOMETRY_SILENCE_S = 1.0
