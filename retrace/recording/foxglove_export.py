@@ -17,11 +17,8 @@ from pathlib import Path
 from typing import Any
 
 from retrace import messages
-from retrace.recording import schemas
+from retrace.recording.exported import Trail, decoded
 from retrace.recording.reader import RecordingReader
-
-PATH_PERIOD_NS = 1_000_000_000
-PATH_MAX_POSES = 2000
 
 
 @dataclasses.dataclass(frozen=True)
@@ -95,9 +92,7 @@ def export_foxglove(source: str | Path, output: str | Path, *, overwrite: bool =
     channels: dict[str, Any] = {}
     counts: dict[str, int] = defaultdict(int)
     skipped: dict[str, int] = defaultdict(int)
-    paths: dict[str, list[Pose]] = defaultdict(list)
-    path_frames: dict[str, str] = {}
-    last_path_ns: dict[str, int] = {}
+    trails: dict[str, Trail[Pose]] = defaultdict(Trail)
 
     def channel(topic: str, factory: Any) -> Any:
         if topic not in channels:
@@ -106,14 +101,8 @@ def export_foxglove(source: str | Path, output: str | Path, *, overwrite: bool =
 
     try:
         for m in reader.messages():
-            cls = schemas.message_class(m.channel.schema_name) or messages.MESSAGE_TYPES.get(
-                messages.peek_type(m.data) or "")
-            if cls is None or m.channel.message_encoding != schemas.MESSAGE_ENCODING:
-                skipped[m.topic] += 1
-                continue
-            try:
-                msg = messages.decode(cls, m.data)
-            except messages.MessageError:
+            msg = decoded(m)
+            if msg is None:
                 skipped[m.topic] += 1
                 continue
             t = m.log_time_ns
@@ -140,15 +129,10 @@ def export_foxglove(source: str | Path, output: str | Path, *, overwrite: bool =
             channel(f"{m.topic}/pose", PoseInFrameChannel).log(
                 PoseInFrame(timestamp=stamp(msg.stamp_ns), frame_id=frame, pose=p), log_time=t)
             counts[f"{m.topic}/pose"] += 1
-            trail = paths[m.topic]
-            trail.append(p)
-            path_frames[m.topic] = frame
-            if len(trail) > PATH_MAX_POSES:
-                del trail[::2]  # keep the whole route, at a coarser spacing
-            if t - last_path_ns.get(m.topic, 0) >= PATH_PERIOD_NS:
-                last_path_ns[m.topic] = t
+            trail = trails[m.topic]
+            if trail.add(p, t):
                 channel(f"{m.topic}/path", PosesInFrameChannel).log(
-                    PosesInFrame(timestamp=stamp(msg.stamp_ns), frame_id=frame, poses=list(trail)), log_time=t)
+                    PosesInFrame(timestamp=stamp(msg.stamp_ns), frame_id=frame, poses=list(trail.poses)), log_time=t)
                 counts[f"{m.topic}/path"] += 1
     finally:
         writer.close()

@@ -10,8 +10,9 @@ from retrace.ros2 import attachment, liveliness, names, types
 from tests.ros2 import peer
 
 # The design document's examples (rmw_zenoh docs/design.md, jazzy), character for character.
-DOC_CHATTER_KEY = "0/chatter/std_msgs::msg::dds_::String_/RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18"
-DOC_ROBOT1_KEY = "0/robot1/chatter/std_msgs::msg::dds_::String_/RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18"
+STRING_HASH = "RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18"
+DOC_CHATTER_KEY = "0/chatter/std_msgs::msg::dds_::String_/" + STRING_HASH
+DOC_ROBOT1_KEY = "0/robot1/chatter/std_msgs::msg::dds_::String_/" + STRING_HASH
 DOC_LISTENER_NODE = "@ros2_lv/2/aac3178e146ba6f1fc6e6a4085e77f21/0/0/NN/%/%/listener"
 DOC_LISTENER_SUB = ("@ros2_lv/2/aac3178e146ba6f1fc6e6a4085e77f21/0/10/MS/%/%/listener/%chatter/std_msgs::msg::dds_::"
                     "String_/RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18/::,10:,:,:,,")

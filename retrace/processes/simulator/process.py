@@ -16,7 +16,8 @@ Loop (fixed step 5 ms of sim time, 200 Hz, paced against the wall clock at ``--r
 
 ``--direct`` skips the MCU: the simulator then takes ``cmd_vel`` itself (it stops 0.5 s of sim time
 after the last command arrived) and publishes ``odom`` from its wheel odometry, for fast closed-loop runs without a
-driver. ``--ros2 ENDPOINT`` skips it too: the simulator is then a ROS 2 Jackal over rmw_zenoh (``sim.ros2_robot``). All randomness comes from ``--seed``: the same seed gives the same trajectory.
+driver. All randomness comes from ``--seed``: the same seed gives the same trajectory.
+``--ros2 ENDPOINT`` skips the MCU too: the simulator is then a ROS 2 Jackal over rmw_zenoh (``sim.ros2_robot``).
 """
 
 from __future__ import annotations
