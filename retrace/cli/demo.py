@@ -34,6 +34,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help="the simulated camera's capture-to-publish delay, ms (default 0)")
     parser.add_argument("--paper-planner", action="store_true",
                         help="repeat with Table 1's planner exactly (K_θ = 0.01, raw image offsets, no gate)")
+    parser.add_argument("--link", choices=["rosserial", "ros2"], default="rosserial",
+                        help="rosserial: the Jackal driver on the simulated MCU (default); ros2: the simulator "
+                             "as a ROS 2 Jazzy Jackal over rmw_zenoh, driven through retrace ros2-bridge")
     parser.add_argument("--run-dir", default=None, help="where to write (default runs/demo-<time>)")
     parser.add_argument("--json", default=None, metavar="PATH", help="write every figure of the table as JSON")
     return parser
@@ -52,7 +55,7 @@ def main(argv: list[str] | None = None) -> int:
     opts = DemoOptions(terrain=args.terrain, speed_mps=args.speed, controller=args.controller, rate=args.rate,
                        seed=args.seed, route=args.route, run_dir=run_dir, start_offset_m=args.start_offset_m,
                        start_offset_deg=args.start_offset_deg, camera_rate_hz=args.camera_rate_hz,
-                       camera_latency_ms=args.camera_latency_ms,
+                       camera_latency_ms=args.camera_latency_ms, link=args.link,
                        planner_args=("--paper",) if args.paper_planner else ())
     t0 = time.monotonic()
 

@@ -50,6 +50,9 @@ class DemoOptions:
     camera_latency_ms: float = 0.0
     timeout_factor: float = 2.5
     record_images: bool = True
+    #: "rosserial": the Jackal driver on the simulator's MCU pty; "ros2": the simulator as a ROS 2
+    #: Jackal (rmw_zenoh), driven through `retrace ros2-bridge`.
+    link: str = "rosserial"
 
 
 def _free_port() -> int:
@@ -144,15 +147,22 @@ def _wait(predicate: Callable[[], bool], timeout_s: float, phase: Phase, what: s
 def _common_sim(phase: Phase, opts: DemoOptions, seed: int, start: tuple[float, float, float],
                 recording: Path, extra_record: tuple[str, ...] = ()) -> None:
     link = phase.run_dir / f"{phase.name}-jackal.pty"
+    ros2 = f"tcp/127.0.0.1:{_free_port()}"
+    robot = ("--ros2", ros2, "--ros2-namespace", ROS2_NAMESPACE) if opts.link == "ros2" else ("--pty-link", str(link))
     phase.start("recorder", "record", "-o", str(recording), *extra_record)
     phase.start("sim", "sim", "--terrain", opts.terrain, "--seed", str(seed), "--rate", str(opts.rate),
-                "--pty-link", str(link), "--start-pose", ",".join(f"{v:.6f}" for v in start))
-    phase.start("driver", "jackal-driver", "--port", str(link))
+                *robot, "--start-pose", ",".join(f"{v:.6f}" for v in start))
+    if opts.link == "ros2":
+        phase.start("bridge", "ros2-bridge", "--ros2-connect", ros2, "--namespace", ROS2_NAMESPACE)
+    else:
+        phase.start("driver", "jackal-driver", "--port", str(link))
     phase.start("camera", "camera", "--source", "sim", "--appearance-seed", str(seed),
                 "--rate-hz", str(opts.camera_rate_hz), "--latency-ms", str(opts.camera_latency_ms))
 
 
 ProgressFn = Callable[[str], None]
+#: The simulated ROS 2 Jackal's namespace (a Clearpath robot's is j100_<serial>).
+ROS2_NAMESPACE = "j100_0000"
 #: A repeat whose planner stays lost this long (wall time; the robot is stopped) is over.
 GIVE_UP_LOST_S = 15.0
 #: 0.39 m (Dall'Osto et al.'s Jackal goal look-ahead) minus the planner's 0.15 m look-ahead.
