@@ -53,7 +53,7 @@ RECONNECT_S = 1.0
 #: Sensor streams: best effort, shallow (what `ros2 topic info -v` shows; rmw_zenoh matches any QoS).
 SENSOR_QOS = liveliness.Qos(reliability=liveliness.BEST_EFFORT, depth=5)
 SHOWN_COUNTERS = ("forwarded_commands", "rejected_commands", "explicit_zeros", "watchdog_trips", "odometry",
-                  "images", "ros2_rejected", "ros2_no_attachment", "ros2_lost")
+                  "images", "ros2_rejected", "ros2_no_attachment", "ros2_bad_attachment", "ros2_lost")
 
 
 def _topic(text: str) -> str:
