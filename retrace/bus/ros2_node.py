@@ -27,11 +27,17 @@ from retrace.ros2.attachment import Attachment, AttachmentError, SequenceTracker
 log = logging.getLogger("retrace.ros2")
 
 
+def ros2_config(mode: str, connect: tuple[str, ...], listen: tuple[str, ...] = (),
+                config_file: str | None = None) -> zenoh.Config:
+    """The Zenoh config of a ROS 2 session, apart from retrace's own (no rendezvous, no multicast);
+    zenoh.ZError for a malformed endpoint."""
+    return build_zenoh_config(BusConfig(mode=mode, connect=connect, listen=listen, config_file=config_file))
+
+
 def open_ros2_session(mode: str, connect: tuple[str, ...], listen: tuple[str, ...] = (),
                       config_file: str | None = None) -> zenoh.Session:
-    """A Zenoh session for the ROS 2 side, apart from retrace's own (no rendezvous, no multicast)."""
-    return zenoh.open(build_zenoh_config(BusConfig(mode=mode, connect=connect, listen=listen,
-                                                   config_file=config_file)))
+    """A Zenoh session for the ROS 2 side (see :func:`ros2_config`)."""
+    return zenoh.open(ros2_config(mode, connect, listen, config_file))
 
 
 class Ros2Publisher:

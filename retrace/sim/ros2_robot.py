@@ -15,6 +15,8 @@ from __future__ import annotations
 import threading
 from typing import Any
 
+import zenoh
+
 from retrace import messages
 from retrace.bus.ros2_node import Ros2Node, open_ros2_session
 from retrace.core.ssmr import JACKAL_LIMITS
@@ -50,7 +52,10 @@ class Ros2Robot:
 
     def __init__(self, wheels: SimulatedWheels, runtime: ProcessRuntime, endpoint: str, namespace: str) -> None:
         self.wheels, self.runtime = wheels, runtime
-        self.session = open_ros2_session("router", (), (endpoint,))
+        try:
+            self.session = open_ros2_session("router", (), (endpoint,))
+        except zenoh.ZError as exc:  # a malformed endpoint, or its port taken
+            raise ValueError(f"cannot be a Zenoh router on {endpoint!r}: {str(exc).split(' at ')[0]}") from None
         self.node = Ros2Node(self.session, runtime.counters, namespace=namespace, node_name=NODE_NAME)
         self.commands = StampedCommands()
         self.limiter = TwistLimiter(JACKAL_LIMITS)

@@ -35,7 +35,7 @@ import zenoh
 
 from retrace import messages
 from retrace.bus import keys
-from retrace.bus.ros2_node import Ros2Node, open_ros2_session
+from retrace.bus.ros2_node import Ros2Node, ros2_config
 from retrace.jackal.drive import CommandGate
 from retrace.ros2 import convert, liveliness, names, types
 from retrace.ros2.attachment import Attachment
@@ -58,7 +58,10 @@ SHOWN_COUNTERS = ("forwarded_commands", "rejected_commands", "explicit_zeros", "
 
 def _topic(text: str) -> str:
     if text:
-        names.qualified_name("/", text)  # raises ValueError with the reason
+        try:
+            names.qualified_name("/", text)
+        except ValueError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
     return text
 
 
@@ -256,13 +259,12 @@ class Bridge:
                                                  *fields))
 
 
-def _open_session(runtime: ProcessRuntime, args: argparse.Namespace) -> zenoh.Session | None:
+def _open_session(runtime: ProcessRuntime, config: zenoh.Config, connect: tuple[str, ...]) -> zenoh.Session | None:
     """The ROS 2 session; retried every second until the robot's router answers (None: stopped)."""
-    connect = tuple(args.ros2_connect or ["tcp/127.0.0.1:7447"])
     said = False
     while not runtime.stop_event.is_set():
         try:
-            return open_ros2_session(args.ros2_mode, connect, config_file=args.ros2_zenoh_config)
+            return zenoh.open(config)
         except zenoh.ZError as exc:
             if not said:
                 runtime.log.warning("no ROS 2 router at %s yet (%s); retrying every %.0f s", ", ".join(connect),
@@ -288,11 +290,16 @@ def main(argv: list[str] | None = None) -> int:
         parser.error("--domain-id must be within 0…232")
     if args.ros2_zenoh_config and not os.path.isfile(args.ros2_zenoh_config):
         parser.error(f"--ros2-zenoh-config {args.ros2_zenoh_config}: no such file")
+    connect = tuple(args.ros2_connect or ["tcp/127.0.0.1:7447"])
+    try:
+        config = ros2_config(args.ros2_mode, connect, config_file=args.ros2_zenoh_config)
+    except zenoh.ZError as exc:
+        parser.error(f"the ROS 2 session's Zenoh config: {str(exc).split(' at ')[0]}")
     runtime = ProcessRuntime(KIND, args)
     session = None
     node = None
     try:
-        session = _open_session(runtime, args)
+        session = _open_session(runtime, config, connect)
         if session is None:
             return 0
         node = Ros2Node(session, runtime.counters, profile=args.profile, domain_id=args.domain_id,

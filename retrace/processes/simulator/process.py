@@ -176,7 +176,11 @@ def main(argv: list[str] | None = None) -> int:
 def _ros2_robot(wheels: SimulatedWheels, runtime: ProcessRuntime, args: argparse.Namespace) -> Any:
     from retrace.sim.ros2_robot import Ros2Robot
 
-    return Ros2Robot(wheels, runtime, args.ros2, args.ros2_namespace)
+    try:
+        return Ros2Robot(wheels, runtime, args.ros2, args.ros2_namespace)
+    except ValueError as exc:
+        runtime.close()
+        raise SystemExit(f"retrace sim: --ros2: {exc}") from None
 
 
 def _run(runtime: ProcessRuntime, robot: SimulatedRobot, wheels: SimulatedWheels, emulator: Any,
