@@ -25,6 +25,7 @@ simulation runs by the wall clock alone, whether or not the pipeline keeps up.
 ``--direct`` skips the MCU: the simulator then takes ``cmd_vel`` itself (it stops 0.5 s of sim time
 after the last command arrived) and publishes ``odom`` from its wheel odometry, for fast closed-loop runs without a
 driver. All randomness comes from ``--seed``: the same seed gives the same trajectory.
+``--ros2 ENDPOINT`` skips the MCU too: the simulator is then a ROS 2 Jackal over rmw_zenoh (``sim.ros2_robot``).
 """
 
 from __future__ import annotations
@@ -112,6 +113,10 @@ def build_parser() -> argparse.ArgumentParser:
                         help="the emulated MCU publishes imu/data_raw (the true yaw rate) at this rate (0: not)")
     parser.add_argument("--direct", action="store_true",
                         help="no MCU/driver: take cmd_vel directly and publish odom")
+    parser.add_argument("--ros2", default=None, metavar="ENDPOINT",
+                        help="no MCU: be a ROS 2 Jazzy Jackal over rmw_zenoh, a Zenoh router on ENDPOINT "
+                             "(drive it with retrace ros2-bridge --ros2-connect ENDPOINT; see sim/ros2_robot.py)")
+    parser.add_argument("--ros2-namespace", default="j100_0000", help="its ROS namespace (default j100_0000)")
     add_process_arguments(parser, default_name="sim")
     return parser
 
@@ -201,6 +206,17 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
+def _ros2_robot(wheels: SimulatedWheels, runtime: ProcessRuntime, args: argparse.Namespace,
+                on_command: Callable[[int], None]) -> Any:
+    from retrace.sim.ros2_robot import Ros2Robot
+
+    try:
+        return Ros2Robot(wheels, runtime, args.ros2, args.ros2_namespace, on_command)
+    except ValueError as exc:
+        runtime.close()
+        raise SystemExit(f"retrace sim: --ros2: {exc}") from None
+
+
 class SimLoop:
     """The fixed-step loop: physics, the emulated MCU, clock and ground truth, paced by the wall
     clock (``--rate``) and, with ``--lockstep``, by the pipeline."""
@@ -218,11 +234,15 @@ class SimLoop:
         self._cond = threading.Condition()
         self._wake_r, self._wake_w = os.pipe()  # a pace report wakes a loop waiting on the pty
         os.set_blocking(self._wake_w, False)
-        self.direct = DirectCommands(wheels, self._on_direct_command) if args.direct else None
-        self.odom_pub = bus.publisher(keys.ODOM, messages.WheelOdometry) if self.direct else None
-        if self.direct:
+        self.ros2 = _ros2_robot(wheels, runtime, args, self._on_direct_command) if args.ros2 else None
+        self.direct = self.ros2 or (DirectCommands(wheels, self._on_direct_command) if args.direct else None)
+        self.odom_pub = (self.ros2.odometry if self.ros2 else bus.publisher(keys.ODOM, messages.WheelOdometry)
+                         if self.direct else None)
+        if self.direct and not self.ros2:
             bus.subscribe(keys.CMD_VEL, messages.VelocityCommand, self.direct.on_command)
         bus.subscribe(f"{keys.SIM_PACE}/*", messages.Pace, self._on_pace)
+        if self.lockstep is not None and self.direct is not None:  # the simulator takes the commands itself
+            self.lockstep.on_pace(messages.Pace(0, 0, "", DIRECT_PARTICIPANT, upstream=SIMULATOR))
         self.emulator = None if self.direct else _make_emulator(wheels, args.pty_link, runtime, args.imu_rate_hz)
         self._last_clock_ns = 0
         self._clock_published_s = -1e9
@@ -404,6 +424,8 @@ class SimLoop:
     def close(self) -> None:
         if self.emulator is not None:
             self.emulator.stop()
+        if self.ros2 is not None:
+            self.ros2.close()
         for fd in (self._wake_r, self._wake_w):
             with contextlib.suppress(OSError):
                 os.close(fd)
