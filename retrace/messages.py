@@ -336,6 +336,13 @@ class Correction(Message):
     offsets_px: tuple[int, ...]
     correlations: tuple[float, ...]
     lateral_correction_m: float = 0.0  # > 0: the belief moved left
+    # Where the planner believes the robot is after this frame: its position along the route in
+    # keyframes (segment + fraction; -1: unknown, older recordings) and the taught route's frame
+    # in the odometry frame (the pose of the route's origin in ``odom``), for drawing the route.
+    belief_lambda: float = -1.0
+    route_x_m: float = 0.0
+    route_y_m: float = 0.0
+    route_yaw_rad: float = 0.0
 
     def check(self) -> None:
         n = len(self.keyframe_indices)
@@ -405,12 +412,30 @@ class ServiceReply(Message):
     values: dict[str, str] = dataclasses.field(default_factory=dict)
 
 
+LOG_LEVELS = ("DEBUG", "INFO", "WARNING", "ERROR", "CRITICAL")
+
+
+@dataclasses.dataclass(frozen=True)
+class LogRecord(Message):
+    """One line of a process's log, as it also went to the process's stderr: level, the logger
+    (``retrace.planner``), the process (``planner/repeat``) and the text. Stamped on the process clock."""
+
+    level: str
+    logger: str
+    process: str
+    text: str
+
+    def check(self) -> None:
+        if self.level not in LOG_LEVELS:
+            raise MessageError(f"log level {self.level!r} not one of {LOG_LEVELS}")
+
+
 #: Every message type by schema name, for recorders, echo and replay.
 MESSAGE_TYPES: dict[str, type[Message]] = {
     cls.SCHEMA: cls
     for cls in (
         Image, WheelOdometry, GroundTruth, Clock, VelocityCommand, ActiveController, RobotStatus,
-        Reference, Correction, PlannerState, Ping, Pong, ProcessStatus, ServiceReply,
+        Reference, Correction, PlannerState, Ping, Pong, ProcessStatus, ServiceReply, LogRecord,
     )
 }
 

@@ -22,6 +22,7 @@ CMD_VEL = "cmd_vel"
 CONTROL_ACTIVE = "control/active"
 SIM_GROUND_TRUTH = "sim/ground_truth"
 SIM_CLOCK = "sim/clock"
+LOG = "log"
 PING = "diagnostics/ping"
 PONG = "diagnostics/pong"
 

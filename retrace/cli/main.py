@@ -34,6 +34,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "replay-control": ("retrace.cli.replay_control", "pause, resume or step a running replay"),
     "recordings": ("retrace.cli.recordings", "list, summarise or recover MCAP recordings"),
     "export": ("retrace.cli.export", "export a recording to Foxglove-readable MCAP"),
+    "view": ("retrace.cli.view", "watch the robot live in Foxglove (a WebSocket server of the namespace)"),
     "plot": ("retrace.cli.plot", "plot trajectories and errors of a recording"),
     "sim": ("retrace.processes.simulator.process", "simulated Jackal: slip, emulated MCU pty, sim clock, ground truth"),
     "camera": ("retrace.processes.camera.process", "camera frames from the simulator, a device, a video or a folder"),

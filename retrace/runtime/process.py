@@ -21,6 +21,7 @@ from retrace.bus import keys as keymod
 from retrace.bus.config import BusConfig
 from retrace.bus.session import Bus
 from retrace.runtime.clock import BusClock, Clock, WallClock
+from retrace.runtime.log_stream import BusLogHandler
 
 DEFAULT_ROBOT = "jackal"
 
@@ -79,6 +80,8 @@ class ProcessRuntime:
         self.keys = self.bus.keys
         self.counters = self.bus.counters
         self.clock: Clock = BusClock(self.bus) if args.sim_time else WallClock()
+        self._log_handler = BusLogHandler(self.bus, f"{self.kind}/{self.name}", self.clock.now_ns)
+        logging.getLogger().addHandler(self._log_handler)  # log lines also on the bus (key ``log``)
         self.bus.serve(
             self.keys.service(self.kind, self.name, self.bus.instance, "status"), self._on_status
         )
@@ -129,8 +132,9 @@ class ProcessRuntime:
         """Withdraw the liveliness token and close the session."""
         self.state = "stopped"
         self.stop_event.set()
-        self.bus.close()
         self.log.info("stopped")
+        logging.getLogger().removeHandler(self._log_handler)
+        self.bus.close()
 
 
 def exit_on_sigterm() -> None:

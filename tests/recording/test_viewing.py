@@ -1,15 +1,10 @@
-"""Viewing: the Foxglove export (images, poses, paths, numeric series in Foxglove schemas) and
-the matplotlib plot of trajectories and errors."""
+"""Viewing: the matplotlib plot of trajectories and errors (the Foxglove export: tests/viewing)."""
 
 from __future__ import annotations
 
-import json
 import math
 
-from mcap.reader import make_reader
-
 from retrace import messages
-from retrace.recording.foxglove_export import export_foxglove
 from retrace.recording.plot import collect_series, draw
 from retrace.recording.writer import RecordingWriter
 from tests.recording.test_files import T0
@@ -32,25 +27,6 @@ def write_repeat_like_run(path):
             w.add("retrace/r1/planner/correction", messages.encode(messages.Correction(
                 i + 1, t, "", 0.01, -0.02, 3, (2, 3, 4), (1, 0, -1), (0.5, 0.9, 0.4))), t + 4)
     w.close()
-
-
-def test_foxglove_export_uses_foxglove_schemas(tmp_path):
-    src = tmp_path / "run.mcap"
-    write_repeat_like_run(src)
-    report = export_foxglove(src, tmp_path / "run.foxglove.mcap")
-    with open(report.output, "rb") as f:
-        reader = make_reader(f)
-        summary = reader.get_summary()
-        kinds = {c.topic: (c.message_encoding, summary.schemas[c.schema_id].name) for c in summary.channels.values()}
-        counts = {summary.channels[c].topic: n for c, n in summary.statistics.channel_message_counts.items()}
-        series = [json.loads(m.data) for _, c, m in reader.iter_messages(topics=["retrace/r1/cmd_vel"])]
-    assert kinds["retrace/r1/camera/image"] == ("protobuf", "foxglove.RawImage")
-    assert kinds["retrace/r1/odom/pose"] == ("protobuf", "foxglove.PoseInFrame")
-    assert kinds["retrace/r1/odom/path"] == ("protobuf", "foxglove.PosesInFrame")
-    assert kinds["retrace/r1/planner/reference/pose"] == ("protobuf", "foxglove.PoseInFrame")
-    assert kinds["retrace/r1/cmd_vel"][0] == "json" and kinds["retrace/r1/planner/correction"][0] == "json"
-    assert counts["retrace/r1/odom/pose"] == 100 and counts["retrace/r1/camera/image"] == 25
-    assert series[0]["vx_mps"] == 0.5 and series[-1]["seq"] == 100  # numeric series for the Plot panel
 
 
 def test_plot_draws_trajectories_and_tracking_errors(tmp_path):

@@ -50,10 +50,10 @@ def _reference_message(seq: int, stamp_ns: int, s: ReferenceSample) -> messages.
                               s.ax_mps2, s.alpha_radps2, s.route_index, s.progress, s.stop)
 
 
-def _correction_message(seq: int, c: CorrectionResult) -> messages.Correction:
+def _correction_message(seq: int, c: CorrectionResult, route: tuple[float, float, float]) -> messages.Correction:
     return messages.Correction(seq, c.stamp_ns, "odom", c.heading_correction_rad, c.along_path_correction_m,
                                c.matched_keyframe, c.keyframe_indices, c.offsets_px, c.correlations,
-                               c.lateral_correction_m)
+                               c.lateral_correction_m, c.progress, *route)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -131,7 +131,7 @@ def main(argv: list[str] | None = None) -> int:
             return
         result = localiser.on_image(image.stamp_ns, frame)
         if result is not None:
-            corr_pub.put(_correction_message(corr_pub.next_seq(), result))
+            corr_pub.put(_correction_message(corr_pub.next_seq(), result, localiser.transform))
             runtime.info["matched_keyframe"] = str(result.matched_keyframe)
             runtime.info["image_lag_ms"] = f"{localiser.capture_lag_s * 1e3:.0f}"  # newest odometry − frame stamp
             if config.offset_filter:  # how sure the planner is of the robot's place across the path
