@@ -126,6 +126,8 @@ class Bus:
         self.session = _open_session(self.config)
         self.instance = str(self.session.zid())[:8]
         self._keep: list[Any] = []  # declared Zenoh objects live as long as the bus (pitfall 10)
+        #: Keys this bus publishes and key expressions it subscribes to (shown by `retrace topic`).
+        self.declared: dict[str, set[str]] = {"publishes": set(), "subscribes": set()}
         self._reject_log_at: dict[str, float] = {}
         self._closed = False
 
@@ -146,6 +148,7 @@ class Bus:
                 key, encoding=encoding, congestion_control=zenoh.CongestionControl.DROP
             )
         self._keep.append(pub)
+        self.declared["publishes"].add(key)
         return Publisher(self, key, cls, pub)
 
     def subscribe(
@@ -186,6 +189,7 @@ class Bus:
 
         handler = zenoh.handlers.Callback(on_sample, indirect=False) if in_arrival_order else on_sample
         self._keep.append(self.session.declare_subscriber(key, handler))
+        self.declared["subscribes"].add(key)
 
     def subscribe_raw(self, key_expr: str, callback: Callable[[str, bytes, str], None]) -> None:
         """Untyped subscription for tools (echo, recorder): ``callback(key, payload, encoding)``."""
@@ -201,12 +205,14 @@ class Bus:
                 log.exception("callback for %s failed", sample.key_expr)
 
         self._keep.append(self.session.declare_subscriber(key_expr, on_sample))
+        self.declared["subscribes"].add(key_expr)
 
     def latest(self, stream: str, cls: type[M], *, absolute: bool = False) -> Latest[M]:
         """A latest-only subscription, for frames: read it with ``take()``."""
         key = stream if absolute else self.keys.data(stream)
         sub = self.session.declare_subscriber(key, zenoh.handlers.RingChannel(1))
         self._keep.append(sub)
+        self.declared["subscribes"].add(key)
         return Latest(self, key, cls, sub)
 
     def _decode(self, cls: type[M], sample: zenoh.Sample) -> M | None:

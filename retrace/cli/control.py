@@ -1,6 +1,7 @@
 """``retrace control``: choose the active controller, change gains at run time, list controllers.
 
-    retrace control use NAME          switch the selector to NAME (``none`` stops the robot)
+    retrace control use NAME          switch the selector to NAME ("none" stops the robot);
+                                      --wait SECONDS asks again until NAME is up and publishing
     retrace control set NAME k=v ...  change gains of controller NAME (validated; refused as a whole)
     retrace control list              live controllers, the active one, and their gains
 """
@@ -9,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import time
 
 from retrace import messages
 from retrace.bus.keys import parse_liveliness
@@ -26,6 +28,9 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="action", required=True)
     use = sub.add_parser("use", help="make NAME the active controller (none: stop)")
     use.add_argument("controller", metavar="NAME")
+    use.add_argument("--wait", type=float, default=0.0, metavar="SECONDS",
+                     help="ask again until the selector accepts (the controller is up and publishing) or "
+                          "SECONDS have passed, e.g. right after start-up (default 0: ask once)")
     set_ = sub.add_parser("set", help="change gains of controller NAME: key=value ...")
     set_.add_argument("controller", metavar="NAME")
     set_.add_argument("assignments", nargs="+", metavar="KEY=VALUE")
@@ -37,6 +42,16 @@ def _select(bus: Bus, params: dict[str, str], timeout_s: float) -> messages.Serv
     replies = bus.request(bus.keys.singleton_service("control", "select"), messages.ServiceReply,
                           payload=pack_params(params), timeout_s=timeout_s, until_answered=True)
     return replies[0] if replies else None
+
+
+def _use(bus: Bus, name: str, timeout_s: float, wait_s: float) -> messages.ServiceReply | None:
+    """Ask the selector to use ``name``; with ``wait_s``, again every 0.2 s until it accepts or time is up."""
+    end = time.monotonic() + wait_s
+    while True:
+        reply = _select(bus, {"name": name}, timeout_s if not wait_s else min(timeout_s, max(0.2, wait_s)))
+        if (reply is not None and reply.ok) or time.monotonic() + 0.2 > end:
+            return reply
+        time.sleep(0.2)
 
 
 def _gains(bus: Bus, name: str, params: dict[str, str], timeout_s: float) -> list[messages.ServiceReply]:
@@ -60,9 +75,13 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     with open_client_bus(args) as bus:
         if args.action == "use":
-            reply = _select(bus, {"name": args.controller}, args.timeout_s)
+            if args.wait < 0:
+                print("retrace control use: --wait must be ≥ 0", file=sys.stderr)
+                return 2
+            reply = _use(bus, args.controller, args.timeout_s, args.wait)
             if reply is None:
-                print("no control selector answered", file=sys.stderr)
+                print("no control selector answered" + (f" within {args.wait:g} s" if args.wait else ""),
+                      file=sys.stderr)
                 return 1
             print(("ok: " if reply.ok else "refused: ") + reply.message)
             return 0 if reply.ok else 1

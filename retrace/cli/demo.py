@@ -61,6 +61,7 @@ def main(argv: list[str] | None = None) -> int:
 
     route_dir = run_dir / "route"
     progress(f"run folder {run_dir}; teaching the {args.route} route on {args.terrain} at {args.rate}× real time")
+    progress(f"to watch it from another terminal: env $(cat {run_dir}/bus.env) retrace view (or topic hz KEY, status)")
     teach(opts, route_dir, progress)
     route = load_route(route_dir)
     progress(f"repeating with {args.controller} at {args.speed} m/s")

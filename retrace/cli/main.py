@@ -15,6 +15,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "eval": ("retrace.cli.eval", "the paper's experiments as a sweep: controllers x speeds x terrains x seeds"),
     "status": ("retrace.cli.status", "list the live processes of a namespace and their counters"),
     "up": ("retrace.cli.up", "start the processes a launch file assigns to this host"),
+    "topic": ("retrace.cli.topic", "list the keys with traffic, or print their rates (topic list, topic hz KEY)"),
     "echo": ("retrace.cli.echo", "print decoded messages of a key live"),
     "ping": ("retrace.cli.ping", "measure bus latency to a pong process"),
     "pong": ("retrace.processes.pong.process", "diagnostic process answering pings"),

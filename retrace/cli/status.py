@@ -1,4 +1,8 @@
-"""``retrace status``: the live processes of a namespace (liveliness) and their counters."""
+"""``retrace status``: the live processes of a namespace (liveliness) and their message counters.
+
+With ``--watch SECONDS`` it refreshes until Ctrl-C and shows each counter's rate since the last
+refresh (``published=5120 (50.0/s)``). ``retrace topic hz`` gives the rates per key.
+"""
 
 from __future__ import annotations
 
@@ -18,7 +22,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_client_arguments(parser)
     parser.add_argument("--json", action="store_true", help="print one JSON document instead of a table")
     parser.add_argument("--watch", type=float, default=0.0, metavar="SECONDS",
-                        help="refresh every SECONDS until Ctrl-C")
+                        help="refresh every SECONDS until Ctrl-C, with each counter's rate")
     parser.add_argument("--wait", type=float, default=0.3, metavar="SECONDS",
                         help="time to join the network before asking (default 0.3 s)")
     return parser
@@ -49,14 +53,28 @@ def collect(bus: Bus, timeout_s: float = 1.0) -> list[dict[str, object]]:
     return rows
 
 
+def add_rates(rows: list[dict[str, object]], previous: dict[str, tuple[float, dict[str, int]]], now_s: float) -> None:
+    """Give each row ``rates_per_s`` (counter → per second since ``previous``) and remember the counters."""
+    for r in rows:
+        instance, counters = str(r["instance"]), r["counters"]
+        assert isinstance(counters, dict)
+        before = previous.get(instance)
+        if before is not None and now_s > before[0]:
+            dt = now_s - before[0]
+            r["rates_per_s"] = {k: round((v - before[1].get(k, 0)) / dt, 1) for k, v in counters.items()}
+        previous[instance] = (now_s, dict(counters))
+
+
 def format_table(rows: list[dict[str, object]]) -> str:
-    """A fixed-width table of ``collect``'s rows."""
+    """A fixed-width table of ``collect``'s rows (with their rates, where ``add_rates`` gave them)."""
     if not rows:
         return "no live processes"
     header = f"{'KIND':<14} {'NAME':<14} {'INSTANCE':<9} {'PID':>7} {'STATE':<12} {'UPTIME':>8}  COUNTERS"
     lines = [header]
     for r in rows:
-        counters = " ".join(f"{k}={v}" for k, v in sorted(r["counters"].items()))  # type: ignore[union-attr]
+        rates = r.get("rates_per_s") or {}
+        counters = " ".join(f"{k}={v}" + (f" ({rates[k]}/s)" if rates.get(k) else "")  # type: ignore[union-attr]
+                            for k, v in sorted(r["counters"].items()))  # type: ignore[union-attr]
         uptime = f"{r['uptime_s']}s" if r["uptime_s"] is not None else "-"
         pid = r["pid"] if r["pid"] is not None else "-"
         lines.append(f"{r['kind']:<14} {r['name']:<14} {r['instance']:<9} {pid!s:>7} "
@@ -69,8 +87,10 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     with open_client_bus(args) as bus:
         time.sleep(args.wait)
+        previous: dict[str, tuple[float, dict[str, int]]] = {}
         while True:
             rows = collect(bus)
+            add_rates(rows, previous, time.monotonic())
             print(json.dumps(rows, indent=2) if args.json else format_table(rows), flush=True)
             if args.watch <= 0:
                 return 0

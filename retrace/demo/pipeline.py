@@ -125,9 +125,16 @@ class Watcher:
         self.reference = reference
 
 
+#: The running phase's rendezvous and namespace, for tools that watch the demo (`env $(cat …) retrace view`).
+BUS_ENV_FILE = "bus.env"
+
+
 def _environment(run_dir: Path, robot: str) -> dict[str, str]:
-    return {**os.environ, "RETRACE_RENDEZVOUS": f"tcp/127.0.0.1:{_free_port()}", "RETRACE_ROBOT": robot,
-            "PYTHONUNBUFFERED": "1", "RETRACE_LOG_LEVEL": os.environ.get("RETRACE_LOG_LEVEL", "INFO")}
+    bus = {"RETRACE_RENDEZVOUS": f"tcp/127.0.0.1:{_free_port()}", "RETRACE_ROBOT": robot}
+    run_dir.mkdir(parents=True, exist_ok=True)
+    (run_dir / BUS_ENV_FILE).write_text("".join(f"{k}={v}\n" for k, v in bus.items()))
+    return {**os.environ, **bus, "PYTHONUNBUFFERED": "1",
+            "RETRACE_LOG_LEVEL": os.environ.get("RETRACE_LOG_LEVEL", "INFO")}
 
 
 def _wait(predicate: Callable[[], bool], timeout_s: float, phase: Phase, what: str) -> None:

@@ -113,7 +113,7 @@ class ProcessRuntime:
             seq=0, stamp_ns=time.time_ns(), frame_id="", kind=self.kind, name=self.name,
             instance=self.bus.instance, pid=os.getpid(), host=socket.gethostname(),
             started_ns=self.started_ns, state=self.state, counters=self.counters.snapshot(),
-            info=dict(self.info),
+            info={**self.info, **{k: " ".join(sorted(v)) for k, v in self.bus.declared.items()}},
         )
 
     def now_ns(self) -> int:

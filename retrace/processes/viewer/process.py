@@ -17,6 +17,8 @@ import sys
 import threading
 from pathlib import Path
 
+from foxglove.websocket import ChannelView, Client, ServerListener
+
 from retrace import messages
 from retrace.foxglove import topics
 from retrace.recording.replay import relative_key
@@ -52,14 +54,14 @@ def _find_route(where: str) -> Route | None:
         return None
 
 
-class _Subscriptions:
-    """foxglove ServerListener: notes when a viewer subscribes to a topic that is sent rarely."""
+class _Subscriptions(ServerListener):
+    """Notes when a viewer subscribes to a topic that is sent rarely (the SDK's other callbacks: no-ops)."""
 
     def __init__(self) -> None:
         self.latched_wanted = threading.Event()
 
-    def on_subscribe(self, _client: object, channel: object) -> None:
-        if getattr(channel, "topic", "") in topics.LATCHED:
+    def on_subscribe(self, client: Client, channel: ChannelView) -> None:
+        if channel.topic in topics.LATCHED:
             self.latched_wanted.set()
 
 
