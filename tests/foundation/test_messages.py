@@ -24,12 +24,14 @@ def examples() -> list[m.Message]:
         m.RobotStatus(1, 2, "", False, "velocity", 26.1, ("left_driver_fault",), True, False),
         m.Reference(1, 2, "odom", 1.0, 2.0, 0.1, 0.35, 0.0, 0.0, 0.0, 12, 0.4, False),
         m.Correction(1, 2, "", 0.01, -0.02, 5, (4, 5, 6), (-3, 0, 2), (0.2, 0.5, 0.3), 0.004),
+        m.Correction(1, 2, "", 0.01, -0.02, 5, (4, 5, 6), (-3, 0, 2), (0.2, 0.5, 0.3), 0.004, 5.2, 1.0, -2.0, 0.5),
         m.PlannerState(1, 2, "", "repeating", "lab", "", 5, 100),
         m.Ping(1, 2, "", b"xx"),
         m.Pong(1, 2, "", 1, 2),
         m.ProcessStatus(0, 1, "", "planner", "planner", "abcd1234", 42, "host", 0, "running",
                         {"received": 3}, {"route": "lab"}),
         m.ServiceReply(0, 1, "", True, "ok", {"active": "smc"}),
+        m.LogRecord(3, 4, "", "WARNING", "retrace.bus", "planner/repeat", "rejected a message"),
     ]
 
 
