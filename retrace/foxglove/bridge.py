@@ -42,7 +42,7 @@ from foxglove.channels import (
 
 from retrace import messages
 from retrace.core.localisation.path import TaughtPath
-from retrace.core.localisation.se2 import Pose, compose, inverse
+from retrace.core.localisation.se2 import Pose, frame_in
 from retrace.foxglove import topics
 from retrace.foxglove.route_scene import keyframe_poses, pose, route_scene
 from retrace.recording import schemas
@@ -102,11 +102,6 @@ def transform(parent: str, child: str, at: Pose, stamp_ns: int) -> fm.FrameTrans
     return fm.FrameTransform(timestamp=timestamp(stamp_ns), parent_frame_id=parent, child_frame_id=child,
                              translation=fm.Vector3(x=x, y=y, z=0.0),
                              rotation=fm.Quaternion(x=0.0, y=0.0, z=math.sin(yaw / 2), w=math.cos(yaw / 2)))
-
-
-def world_to_odom(truth: Pose, odometry: Pose) -> Pose:
-    """The ``odom`` frame in ``world``, from one ground-truth pose and the odometry at its stamp."""
-    return compose(truth, inverse(odometry))
 
 
 class FoxgloveBridge:
@@ -283,7 +278,7 @@ class FoxgloveBridge:
         if self._world_odom is None and self._odometry is not None:
             odom_ns, odom_pose = self._odometry
             if abs(truth.stamp_ns - odom_ns) <= ALIGN_MAX_GAP_NS:
-                self._world_odom = world_to_odom(at, odom_pose)
+                self._world_odom = frame_in(at, odom_pose)
                 self._world_tf_at_ns = truth.stamp_ns
                 self._transforms(truth.stamp_ns, transform(topics.WORLD, topics.ODOM, self._world_odom, truth.stamp_ns))
         self._add_pose(stream, truth.frame_id or topics.WORLD, at, truth.stamp_ns)

@@ -34,6 +34,8 @@ def test_plot_draws_trajectories_and_tracking_errors(tmp_path):
     write_repeat_like_run(src)
     series = collect_series(src)
     assert set(series.poses) == {"odom", "planner/reference"}
+    assert series.frame == "odom" and any("no ground truth" in n for n in series.notes)
+    assert series.tracking_t[0] == 0.0 and series.duration_s < 3.0  # time since the start, not epoch
     assert len(series.tracking_t) == 100
     assert max(series.position_error_m) == __import__("pytest").approx(0.01, abs=1e-9)
     assert all(abs(e + 0.02) < 1e-9 for e in series.heading_error_rad)

@@ -32,3 +32,9 @@ def relative(a: Pose, b: Pose) -> Pose:
 def distance(a: Pose, b: Pose) -> float:
     """Distance between the positions of two poses."""
     return math.hypot(b[0] - a[0], b[1] - a[1])
+
+
+def frame_in(parent_pose: Pose, child_pose: Pose) -> Pose:
+    """The child frame's origin in the parent frame, from one pose seen in both (e.g. the ``odom``
+    frame in ``world`` from a ground-truth pose and the odometry at the same stamp)."""
+    return compose(parent_pose, inverse(child_pose))
