@@ -212,8 +212,17 @@ class Image(Message):
     height: int
     encoding: str
     data: bytes
+    # The camera's settings for the planner: horizontal field of view (0: not known) and the
+    # fractions of rows to drop at the top and bottom before comparing frames.
+    fov_deg: float = 0.0
+    crop_top: float = 0.0
+    crop_bottom: float = 0.0
 
     def check(self) -> None:
+        if not (0 <= self.crop_top < 1 and 0 <= self.crop_bottom < 1 and self.crop_top + self.crop_bottom < 1):
+            raise MessageError(f"image crop {self.crop_top}/{self.crop_bottom} leaves no rows")
+        if not 0 <= self.fov_deg < 360:
+            raise MessageError(f"image fov_deg {self.fov_deg} out of range")
         if self.encoding not in IMAGE_ENCODINGS:
             raise MessageError(f"image encoding {self.encoding!r} not one of {sorted(IMAGE_ENCODINGS)}")
         if not (0 < self.width <= 8192 and 0 < self.height <= 8192):

@@ -146,7 +146,30 @@ class PlannerConfig:
         return from_mapping(changes, self)
 
 
-IMAGE_KEYS = ("image_width_px", "image_height_px", "patch_size_px", "crop_top", "crop_bottom")
+IMAGE_KEYS = ("image_width_px", "image_height_px", "patch_size_px", "crop_top", "crop_bottom", "fov_deg")
+
+
+@dataclasses.dataclass(frozen=True)
+class CameraSettings:
+    """What a camera says about its frames: the band the planner should compare (fractions of the
+    rows dropped at the top and bottom, e.g. a fisheye's rim and ceiling) and its horizontal field
+    of view. ``retrace camera --crop-top/--crop-bottom/--fov-deg`` sends them with every frame,
+    teach stores them in the route and repeat uses the route's."""
+
+    fov_deg: float = 0.0  # 0: not known (the planner's fov_deg stands)
+    crop_top: float = 0.0
+    crop_bottom: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not (0 <= self.crop_top < 1 and 0 <= self.crop_bottom < 1 and self.crop_top + self.crop_bottom < 1):
+            raise ConfigError("camera crop fractions must be in [0, 1) and leave rows")
+        if not (math.isfinite(self.fov_deg) and 0 <= self.fov_deg < 360):
+            raise ConfigError("camera fov_deg must be in [0, 360) (0: not known)")
+
+    def applied_to(self, config: PlannerConfig) -> PlannerConfig:
+        """``config`` with this camera's crop, and its FOV where known."""
+        fov = {"fov_deg": self.fov_deg} if self.fov_deg > 0 else {}
+        return config.replace(crop_top=self.crop_top, crop_bottom=self.crop_bottom, **fov)
 
 
 def _coerce(name: str, tp: Any, value: Any) -> Any:

@@ -84,14 +84,23 @@ class RouteWriter:
         for stale in (self.path / INDEX, self.path / MANIFEST):
             if stale.exists():
                 stale.unlink()
-        manifest = {
+        self._manifest = {
             "format": FORMAT_NAME, "version": FORMAT_VERSION, "name": name or self.path.name,
             "created_ns": int(created_ns), "config": config.to_dict(),
         }
-        _write_atomic(self.path / MANIFEST, (json.dumps(manifest, indent=2) + "\n").encode())
+        _write_atomic(self.path / MANIFEST, (json.dumps(self._manifest, indent=2) + "\n").encode())
         self._index = open(self.path / INDEX, "ab")  # noqa: SIM115 - held open for the teach run
         _fsync_dir(self.path)
         self.count = 0
+        self.config = config
+
+    def set_config(self, config: PlannerConfig) -> None:
+        """Record other parameters (the camera's, known at its first frame); before the first keyframe only."""
+        if self.count:
+            raise RouteError(f"{self.path}: parameters can change only before the first keyframe")
+        self._manifest["config"] = config.to_dict()
+        _write_atomic(self.path / MANIFEST, (json.dumps(self._manifest, indent=2) + "\n").encode())
+        self.config = config
 
     def append(self, stamp_ns: int, pose: tuple[float, float, float], image: np.ndarray) -> Keyframe:
         """Store one keyframe (image as PNG, grey or BGR as received) and fsync it."""

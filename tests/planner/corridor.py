@@ -16,14 +16,16 @@ import cv2
 import numpy as np
 
 from retrace.core.localisation import RepeatLocaliser
-from retrace.core.planner_config import PlannerConfig
+from retrace.core.planner_config import CameraSettings, PlannerConfig
 from retrace.core.vision import prepare_query, prepare_reference, preprocess
 from retrace.core.vision.ncc import best_offsets
 
 DATA = Path(__file__).resolve().parents[1] / "data" / "corridor"
 SPACING_M = 0.1
-#: The forward-looking band used on this fisheye set (rim and ceiling dropped).
-CORRIDOR_CONFIG = PlannerConfig(crop_top=0.4, crop_bottom=0.0)
+#: The camera of this fisheye set, as `retrace camera --crop-top 0.4` would declare it: the
+#: forward-looking band (rim and ceiling dropped). Teach stores it in the route; repeat uses it.
+CORRIDOR_CAMERA = CameraSettings(crop_top=0.4)
+CORRIDOR_CONFIG = CORRIDOR_CAMERA.applied_to(PlannerConfig())
 
 
 def ground_truth() -> dict[int, set[int]]:

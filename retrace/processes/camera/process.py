@@ -6,6 +6,9 @@ changes lighting, noise and passers-by for a repeat run) and stamps each image w
 truth's stamp — run it with ``--sim-time`` so it ticks on the simulator's clock. ``device:N``,
 ``video:PATH`` and ``folder:PATH`` read real frames through OpenCV, resized by area to the
 output size. A frame that cannot be produced or encoded is counted and skipped.
+``--crop-top``, ``--crop-bottom`` and ``--fov-deg`` tell the planner which band of the frames to
+compare and the camera's field of view: they go with every frame, and teach stores them in the
+route, so repeat treats the frames exactly as teach did.
 ``--latency-ms`` is the camera's capture-to-read delay: real frames are stamped that much before
 they are read; simulated ones are held that long before they are published (see ``latency``).
 """
@@ -16,6 +19,7 @@ import argparse
 
 from retrace import messages
 from retrace.bus import keys
+from retrace.core.planner_config import CameraSettings, ConfigError
 from retrace.processes.camera.encoding import FrameError, encode_frame, to_size
 from retrace.processes.camera.latency import FrameDelay
 from retrace.processes.camera.sources import CaptureSource, FolderSource, FrameSource, SimSource, parse_source
@@ -41,6 +45,15 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--encoding", choices=["mono8", "bgr8", "jpeg"], default="mono8")
     parser.add_argument("--jpeg-quality", type=int, default=90)
     parser.add_argument("--loop", action="store_true", help="folder/video: start again at the end")
+    settings = parser.add_argument_group("what the planner should use of the frames (sent with each frame, "
+                                         "stored with a taught route)")
+    settings.add_argument("--crop-top", type=float, default=0.0, metavar="FRACTION",
+                          help="fraction of the rows to drop at the top, e.g. 0.4 for a fisheye's ceiling (default 0)")
+    settings.add_argument("--crop-bottom", type=float, default=0.0, metavar="FRACTION",
+                          help="fraction of the rows to drop at the bottom (default 0)")
+    settings.add_argument("--fov-deg", type=float, default=None, metavar="DEGREES",
+                          help="horizontal field of view (default: 75 for the simulated camera; not sent otherwise, "
+                               "and the planner's fov_deg stands)")
     parser.add_argument("--latency-ms", type=float, default=0.0,
                         help="capture-to-read delay of the camera: real frames are stamped this much before "
                              "they are read, simulated ones published this much after their pose (default 0)")
@@ -59,6 +72,7 @@ def _make_source(args: argparse.Namespace, runtime: ProcessRuntime) -> FrameSour
     if kind == "sim":
         world = load_world(args.world)
         camera = CameraParams(width=args.width, height=args.height, oversample=args.oversample,
+                              hfov_deg=args.fov_deg if args.fov_deg is not None else CameraParams.hfov_deg,
                               projection=args.projection, color=args.encoding != "mono8")
         appearance = (Appearance.none() if args.appearance_seed is None
                       else Appearance.random(args.appearance_seed, len(world.textures), world.bounds_m))
@@ -80,7 +94,9 @@ def main(argv: list[str] | None = None) -> int:
         raise SystemExit(f"retrace camera: --latency-ms must be within 0 … {MAX_LATENCY_MS:.0f}")
     try:
         kind, _ = parse_source(args.source)
-    except ValueError as exc:
+        fov = args.fov_deg if args.fov_deg is not None else (CameraParams().hfov_deg if kind == "sim" else 0.0)
+        camera_settings = CameraSettings(fov, args.crop_top, args.crop_bottom)
+    except (ValueError, ConfigError) as exc:
         raise SystemExit(f"retrace camera: {exc}") from None
     runtime = ProcessRuntime("camera", args)
     try:
@@ -102,7 +118,8 @@ def main(argv: list[str] | None = None) -> int:
     def publish(data: bytes, stamp_ns: int) -> None:
         try:
             image_pub.put(messages.Image(image_pub.next_seq(), stamp_ns, "camera", args.width, args.height,
-                                         args.encoding, data))
+                                         args.encoding, data, camera_settings.fov_deg, camera_settings.crop_top,
+                                         camera_settings.crop_bottom))
         except messages.MessageError as exc:
             runtime.counters.add("bad_frame")
             runtime.log.warning("frame dropped: %s", exc)

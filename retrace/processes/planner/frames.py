@@ -6,6 +6,7 @@ import cv2
 import numpy as np
 
 from retrace import messages
+from retrace.core.planner_config import CameraSettings
 
 
 class FrameError(ValueError):
@@ -47,3 +48,13 @@ def encode_frame(frame: np.ndarray, seq: int, stamp_ns: int, encoding: str = "bg
     else:
         raise FrameError(f"unsupported encoding {encoding!r}")
     return messages.Image(seq, stamp_ns, frame_id, width, height, encoding, payload)
+
+
+def camera_settings(image: messages.Image) -> CameraSettings:
+    """The settings the camera sent with a frame (crop band, field of view)."""
+    return CameraSettings(image.fov_deg, image.crop_top, image.crop_bottom)
+
+
+def says_anything(settings: CameraSettings) -> bool:
+    """Whether a camera gave any setting (older cameras and recordings send none)."""
+    return settings != CameraSettings()

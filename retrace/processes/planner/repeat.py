@@ -20,7 +20,7 @@ from retrace import messages
 from retrace.bus import keys
 from retrace.core.localisation import CorrectionResult, ReferenceSample, RepeatLocaliser
 from retrace.core.planner_config import ConfigError, add_config_arguments, config_from_args
-from retrace.processes.planner.frames import FrameError, decode_frame
+from retrace.processes.planner.frames import FrameError, camera_settings, decode_frame, says_anything
 from retrace.route.bank import normalise_frame, prepare_route
 from retrace.route.format import RouteError, load_route
 from retrace.runtime.process import ProcessRuntime, add_process_arguments
@@ -118,6 +118,11 @@ def main(argv: list[str] | None = None) -> int:
         publish_changes()
 
     def handle_image(image: messages.Image) -> None:
+        camera = camera_settings(image)
+        if says_anything(camera) and camera.applied_to(config) != config and not runtime.counters["camera_differs"]:
+            runtime.counters.add("camera_differs")  # the route's crop and FOV are used, as taught
+            log.warning("the camera's settings %s differ from the route's (crop %.2f/%.2f, fov %.1f°)", camera,
+                        config.crop_top, config.crop_bottom, config.fov_deg)
         if (image.width, image.height) != camera_size:
             runtime.counters.add("image_rejected")
             log.warning("camera frame %dx%d differs from the route's %dx%d: rejected",

@@ -18,7 +18,7 @@ from retrace.bus import keys
 from retrace.core.localisation.keyframes import keyframe_due, zeroed
 from retrace.core.localisation.odometry_history import OdometryHistory
 from retrace.core.planner_config import ConfigError, add_config_arguments, config_from_args
-from retrace.processes.planner.frames import FrameError, decode_frame
+from retrace.processes.planner.frames import FrameError, camera_settings, decode_frame, says_anything
 from retrace.route.format import RouteError, RouteWriter
 from retrace.runtime.process import ProcessRuntime, add_process_arguments
 
@@ -89,6 +89,12 @@ def main(argv: list[str] | None = None) -> int:
                 runtime.counters.add("image_rejected")
                 log.warning("camera frame %d rejected: %s", image.seq, exc)
                 continue
+            if size is None and says_anything(camera_settings(image)):
+                taught_with = camera_settings(image).applied_to(writer.config)
+                if taught_with != writer.config:  # the camera's crop and FOV go into the route
+                    writer.set_config(taught_with)
+                    log.info("camera settings stored with the route: crop top %.2f bottom %.2f, fov %.1f°",
+                             taught_with.crop_top, taught_with.crop_bottom, taught_with.fov_deg)
             if size is not None and (image.width, image.height) != size:
                 runtime.counters.add("image_rejected")
                 log.warning("camera frame %dx%d differs from the route's %dx%d: rejected",
