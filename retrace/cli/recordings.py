@@ -1,4 +1,4 @@
-"""``retrace recordings list|info|recover``: the MCAP recordings of ``recordings/`` and their contents.
+"""``retrace recordings list|info|recover``: MCAP recordings (default folder recordings/) and their contents.
 
 ``list [DIR]``   one line per recording: size, duration, messages, complete or torn
 ``info FILE``    duration, channels, message counts and rates (like ``mcap info``)
@@ -14,7 +14,7 @@ from pathlib import Path
 
 from retrace.recording.reader import NotMcapError
 from retrace.recording.recover import recover
-from retrace.recording.summary import summarize
+from retrace.recording.summary import summarize, wall_time
 from retrace.recording.writer import PART_SUFFIX
 
 DEFAULT_DIRECTORY = Path("recordings")
@@ -45,12 +45,13 @@ def _list(directory: Path) -> int:
     if not files:
         print(f"no recordings in {directory}")
         return 0
-    print(f"{'FILE':<40} {'SIZE':>10} {'DURATION':>9} {'MESSAGES':>9}  STATE")
+    print(f"{'FILE':<40} {'SIZE':>10} {'DURATION':>9} {'MESSAGES':>9}  {'START':<19}  STATE")
     for path in files:
         try:
             s = summarize(path)
             state = "complete" if s.complete else f"incomplete ({len(s.problems)} problems; recover it)"
-            print(f"{path.name:<40} {s.size_bytes / 1e6:>8.1f}MB {s.duration_s:>8.1f}s {s.messages:>9}  {state}")
+            print(f"{path.name:<40} {s.size_bytes / 1e6:>8.1f}MB {s.duration_s:>8.1f}s {s.messages:>9}  "
+                  f"{wall_time(s.start_ns)[:19]:<19}  {state}")
         except (NotMcapError, OSError) as exc:
             print(f"{path.name:<40} {'-':>10} {'-':>9} {'-':>9}  unreadable: {exc}")
     return 0

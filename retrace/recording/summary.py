@@ -7,6 +7,7 @@ damaged one by reading every readable record, with the problems found.
 from __future__ import annotations
 
 import dataclasses
+import datetime
 from collections import Counter
 from pathlib import Path
 
@@ -52,8 +53,8 @@ class RecordingSummary:
             f"size:      {self.size_bytes / 1e6:.1f} MB ({state})",
             f"messages:  {self.messages}",
             f"duration:  {self.duration_s:.3f} s",
-            f"start:     {self.start_ns / 1e9:.6f}",
-            f"end:       {self.end_ns / 1e9:.6f}",
+            f"start:     {wall_time(self.start_ns)} (when it was received)",
+            f"end:       {wall_time(self.end_ns)}",
             f"chunks:    {self.chunks} ({self.compression or 'none'})",
             "channels:",
         ]
@@ -65,6 +66,13 @@ class RecordingSummary:
             out.append(f"metadata {name}: " + " ".join(f"{k}={v}" for k, v in sorted(values.items())))
         out += [f"problem:   {p}" for p in self.problems]
         return out
+
+
+def wall_time(ns: int) -> str:
+    """A receive time (ns since the UNIX epoch) as a local date and time, to the millisecond."""
+    if ns <= 0:
+        return "-"
+    return datetime.datetime.fromtimestamp(ns / 1e9).astimezone().isoformat(sep=" ", timespec="milliseconds")
 
 
 def _rate(count: int, duration_s: float) -> float:

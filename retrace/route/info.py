@@ -11,6 +11,12 @@ from retrace.core.localisation.path import TaughtPath
 from retrace.route.format import Route
 
 
+def turns_on_the_spot(turning: np.ndarray) -> int:
+    """How many turns on the spot: runs of consecutive turning segments (one turn spans several)."""
+    flags = np.asarray(turning, dtype=bool)
+    return int(np.sum(flags[1:] & ~flags[:-1]) + (1 if len(flags) and flags[0] else 0))
+
+
 def summarise(route: Route) -> dict[str, object]:
     """Counts, length, duration, turns on the spot, extent, camera size and taught parameters."""
     poses = route.poses
@@ -19,7 +25,7 @@ def summarise(route: Route) -> dict[str, object]:
     if n >= 2:
         path = TaughtPath(poses, route.config.turning_distance_m)
         out["length_m"] = round(float(path.cumulative_m[-1]), 3)
-        out["turns_on_the_spot"] = int(np.sum(path.turning))
+        out["turns_on_the_spot"] = turns_on_the_spot(path.turning)
         out["turned_deg"] = round(math.degrees(float(np.sum(np.abs(path.yaw_spans)))), 1)
         out["spacing_m"] = round(float(np.median(path.chords)), 3)
     if n:
@@ -72,7 +78,7 @@ def draw(route: Route, out: str | Path) -> Path:
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
-    ax.set_title(f"route {route.name}")
+    ax.set_title(f"taught route: {route.name}")
     ax.grid(True, alpha=0.3)
     ax.legend(loc="best", fontsize=8)
     out = Path(out)
