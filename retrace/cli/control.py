@@ -17,11 +17,12 @@ from retrace.bus.keys import parse_liveliness
 from retrace.bus.session import Bus
 from retrace.cli.client import add_client_arguments, open_client_bus
 from retrace.processes.controller.requests import pack_params
+from retrace.runtime.help_text import plain
 
 
 def build_parser() -> argparse.ArgumentParser:
     """Options of ``retrace control``."""
-    parser = argparse.ArgumentParser(prog="retrace control", description=__doc__,
+    parser = argparse.ArgumentParser(prog="retrace control", description=plain(__doc__),
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     add_client_arguments(parser)
     parser.add_argument("--timeout-s", type=float, default=2.0, help="reply timeout (default 2 s)")

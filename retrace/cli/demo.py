@@ -12,12 +12,13 @@ import time
 from pathlib import Path
 
 from retrace.demo.pipeline import DemoOptions
+from retrace.runtime.help_text import plain
 from retrace.runtime.process import exit_on_sigterm
 
 
 def build_parser() -> argparse.ArgumentParser:
     """Options of ``retrace demo``."""
-    parser = argparse.ArgumentParser(prog="retrace demo", description=__doc__)
+    parser = argparse.ArgumentParser(prog="retrace demo", description=plain(__doc__))
     parser.add_argument("--terrain", choices=["indoor", "wet-grass"], default="indoor")
     parser.add_argument("--speed", type=float, default=0.35, help="commanded repeat speed, m/s (default 0.35)")
     parser.add_argument("--controller", choices=["smc", "baseline"], default="smc")

@@ -13,11 +13,12 @@ import time
 
 from retrace import messages
 from retrace.cli.client import add_client_arguments, open_client_bus
+from retrace.runtime.help_text import plain
 
 
 def build_parser() -> argparse.ArgumentParser:
     """Options of ``retrace echo``."""
-    parser = argparse.ArgumentParser(prog="retrace echo", description=__doc__,
+    parser = argparse.ArgumentParser(prog="retrace echo", description=plain(__doc__),
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("key", help="key expression, relative to retrace/<robot>/ (e.g. odom, cmd_vel/*)")
     add_client_arguments(parser)

@@ -15,12 +15,13 @@ from pathlib import Path
 
 from retrace.core.metrics.comparison import format_comparison
 from retrace.demo.sweep import COMPARE_B, cases_of, compare_cases, comparison_of, paper_cases, run_sweep, write_results
+from retrace.runtime.help_text import plain
 from retrace.runtime.process import exit_on_sigterm
 
 
 def build_parser() -> argparse.ArgumentParser:
     """Options of ``retrace eval``."""
-    parser = argparse.ArgumentParser(prog="retrace eval", description=__doc__)
+    parser = argparse.ArgumentParser(prog="retrace eval", description=plain(__doc__))
     parser.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3], help="seeds (default 1 2 3)")
     parser.add_argument("--rate", type=float, default=2.0, help="simulation speed × real time (default 2)")
     parser.add_argument("--route", default="builtin", help="builtin, short, or a route plan TOML")

@@ -15,11 +15,12 @@ import sys
 from pathlib import Path
 
 from retrace.recording.reader import NotMcapError
+from retrace.runtime.help_text import plain
 
 
 def build_parser() -> argparse.ArgumentParser:
     """Options of ``retrace plot``."""
-    parser = argparse.ArgumentParser(prog="retrace plot", description=__doc__,
+    parser = argparse.ArgumentParser(prog="retrace plot", description=plain(__doc__),
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("file", help="recording of a repeat (MCAP)")
     parser.add_argument("--teach", default=None, metavar="FILE",

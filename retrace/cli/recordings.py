@@ -16,13 +16,14 @@ from retrace.recording.reader import NotMcapError
 from retrace.recording.recover import recover
 from retrace.recording.summary import summarize, wall_time
 from retrace.recording.writer import PART_SUFFIX
+from retrace.runtime.help_text import plain
 
 DEFAULT_DIRECTORY = Path("recordings")
 
 
 def build_parser() -> argparse.ArgumentParser:
     """Options of ``retrace recordings``."""
-    parser = argparse.ArgumentParser(prog="retrace recordings", description=__doc__,
+    parser = argparse.ArgumentParser(prog="retrace recordings", description=plain(__doc__),
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = parser.add_subparsers(dest="action", required=True)
     p_list = sub.add_parser("list", help="list recordings in a directory (default recordings/)")

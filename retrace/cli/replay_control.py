@@ -10,11 +10,12 @@ import sys
 
 from retrace import messages
 from retrace.cli.client import add_client_arguments, open_client_bus
+from retrace.runtime.help_text import plain
 
 
 def build_parser() -> argparse.ArgumentParser:
     """Options of ``retrace replay-control``."""
-    parser = argparse.ArgumentParser(prog="retrace replay-control", description=__doc__)
+    parser = argparse.ArgumentParser(prog="retrace replay-control", description=plain(__doc__))
     parser.add_argument("command", choices=["pause", "resume", "step", "rate", "status"])
     parser.add_argument("value", nargs="?", default=None, help="steps for step (default 1), rate for rate")
     parser.add_argument("--timeout", type=float, default=2.0, help="seconds to wait for the replayer")

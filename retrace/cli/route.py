@@ -8,11 +8,12 @@ import sys
 
 from retrace.route.format import RouteError, load_route
 from retrace.route.info import draw, format_summary, summarise
+from retrace.runtime.help_text import plain
 
 
 def build_parser() -> argparse.ArgumentParser:
     """Options of ``retrace route``."""
-    parser = argparse.ArgumentParser(prog="retrace route", description=__doc__)
+    parser = argparse.ArgumentParser(prog="retrace route", description=plain(__doc__))
     sub = parser.add_subparsers(dest="action", required=True)
     info = sub.add_parser("info", help="summarise a route (and draw it as a PNG)")
     info.add_argument("route", help="route folder")

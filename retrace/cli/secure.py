@@ -10,11 +10,12 @@ from __future__ import annotations
 import argparse
 
 from retrace.launch.security import make_secure_link
+from retrace.runtime.help_text import plain
 
 
 def build_parser() -> argparse.ArgumentParser:
     """Options of ``retrace secure``."""
-    parser = argparse.ArgumentParser(prog="retrace secure", description=__doc__,
+    parser = argparse.ArgumentParser(prog="retrace secure", description=plain(__doc__),
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = parser.add_subparsers(dest="action", required=True)
     init = sub.add_parser("init", help="create the CA, certificate, users and Zenoh configs")

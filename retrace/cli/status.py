@@ -14,11 +14,12 @@ from retrace import messages
 from retrace.bus.keys import parse_liveliness
 from retrace.bus.session import Bus
 from retrace.cli.client import add_client_arguments, open_client_bus
+from retrace.runtime.help_text import plain
 
 
 def build_parser() -> argparse.ArgumentParser:
     """Options of ``retrace status``."""
-    parser = argparse.ArgumentParser(prog="retrace status", description=__doc__)
+    parser = argparse.ArgumentParser(prog="retrace status", description=plain(__doc__))
     add_client_arguments(parser)
     parser.add_argument("--json", action="store_true", help="print one JSON document instead of a table")
     parser.add_argument("--watch", type=float, default=0.0, metavar="SECONDS",

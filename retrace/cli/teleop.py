@@ -30,6 +30,7 @@ from collections.abc import Callable
 from retrace import messages
 from retrace.bus.session import Bus, Publisher
 from retrace.cli.client import add_client_arguments, open_client_bus
+from retrace.runtime.help_text import plain
 from retrace.teleop.keyboard import HELP, TeleopCommand, apply_key, split_keys
 
 RATE_HZ = 20.0
@@ -40,7 +41,7 @@ __all__ = ["TeleopCommand", "apply_key", "build_parser", "main"]
 
 def build_parser() -> argparse.ArgumentParser:
     """Options of ``retrace teleop``."""
-    parser = argparse.ArgumentParser(prog="retrace teleop", description=__doc__,
+    parser = argparse.ArgumentParser(prog="retrace teleop", description=plain(__doc__),
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--stream", default="cmd_vel", help="stream to publish on (default cmd_vel)")
     parser.add_argument("--speed-step", type=float, default=0.05, help="m/s per w/s press (default 0.05)")

@@ -26,11 +26,12 @@ from retrace import messages
 from retrace.bus.session import Bus
 from retrace.bus.traffic import Rate, TrafficSummary, TrafficWindow
 from retrace.cli.client import add_client_arguments, open_client_bus
+from retrace.runtime.help_text import plain
 
 
 def build_parser() -> argparse.ArgumentParser:
     """Options of ``retrace topic``."""
-    parser = argparse.ArgumentParser(prog="retrace topic", description=__doc__,
+    parser = argparse.ArgumentParser(prog="retrace topic", description=plain(__doc__),
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     add_client_arguments(parser)
     sub = parser.add_subparsers(dest="action", required=True)

@@ -16,12 +16,13 @@ from pathlib import Path
 from retrace.launch.launch_file import LaunchFileError, load_launch_file
 from retrace.launch.security import credentials_of, write_child_config
 from retrace.launch.supervisor import Supervisor, free_loopback_port
+from retrace.runtime.help_text import plain
 from retrace.runtime.process import ProcessRuntime, add_process_arguments
 
 
 def build_parser() -> argparse.ArgumentParser:
     """Options of ``retrace up``."""
-    parser = argparse.ArgumentParser(prog="retrace up", description=__doc__)
+    parser = argparse.ArgumentParser(prog="retrace up", description=plain(__doc__))
     parser.add_argument("file", help="launch file (TOML)")
     parser.add_argument("--host", default=None,
                         help="which host's processes to start (default: this machine's hostname, "

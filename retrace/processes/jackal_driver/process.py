@@ -36,6 +36,7 @@ from retrace.jackal import rosserial
 from retrace.jackal.drive import CommandGate, TwistLimiter, wheel_targets
 from retrace.jackal.host_session import REFUSED, HostSession, SessionConfig
 from retrace.jackal.odometry import WheelOdometer
+from retrace.runtime.help_text import plain
 from retrace.runtime.process import ProcessRuntime, add_process_arguments
 
 KIND = "jackal_driver"
@@ -51,7 +52,7 @@ SHOWN_COUNTERS = ("checksum_errors", "resyncs", "decode_errors", "unknown_topic_
 
 def build_parser() -> argparse.ArgumentParser:
     """Command-line options of the driver."""
-    parser = argparse.ArgumentParser(prog="retrace jackal-driver", description=__doc__,
+    parser = argparse.ArgumentParser(prog="retrace jackal-driver", description=plain(__doc__),
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--port", required=True,
                         help="serial device of the MCU: /dev/jackal on the robot, a pty in tests")

@@ -20,12 +20,13 @@ from retrace.core.localisation.odometry_history import OdometryHistory
 from retrace.core.planner_config import ConfigError, add_config_arguments, config_from_args
 from retrace.processes.planner.frames import FrameError, camera_settings, decode_frame, says_anything
 from retrace.route.format import RouteError, RouteWriter
+from retrace.runtime.help_text import plain
 from retrace.runtime.process import ProcessRuntime, add_process_arguments
 
 
 def build_parser() -> argparse.ArgumentParser:
     """Options of ``retrace teach``."""
-    parser = argparse.ArgumentParser(prog="retrace teach", description=__doc__,
+    parser = argparse.ArgumentParser(prog="retrace teach", description=plain(__doc__),
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("route", help="route folder to create")
     parser.add_argument("--overwrite", action="store_true", help="replace an existing route folder")

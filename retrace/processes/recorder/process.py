@@ -22,6 +22,7 @@ from retrace.recording.writer import (
     RecordingError,
     RecordingWriter,
 )
+from retrace.runtime.help_text import plain
 from retrace.runtime.process import ProcessRuntime, add_process_arguments
 
 DEFAULT_DIRECTORY = Path("recordings")
@@ -29,7 +30,7 @@ DEFAULT_DIRECTORY = Path("recordings")
 
 def build_parser() -> argparse.ArgumentParser:
     """Command-line options of the recorder."""
-    parser = argparse.ArgumentParser(prog="retrace record", description=__doc__,
+    parser = argparse.ArgumentParser(prog="retrace record", description=plain(__doc__),
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("keys", nargs="*", metavar="KEY",
                         help="key expressions relative to retrace/<robot>/ (default: ** = everything)")

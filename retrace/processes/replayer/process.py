@@ -42,6 +42,7 @@ from retrace.recording.replay import (
     selected,
     time_window,
 )
+from retrace.runtime.help_text import plain
 from retrace.runtime.process import ProcessRuntime, add_process_arguments
 
 DEFAULT_OUTPUTS = (keymod.PLANNER_REFERENCE, keymod.PLANNER_CORRECTION)
@@ -54,7 +55,7 @@ LOCKSTEP_QUIET_S = 0.1
 
 def build_parser() -> argparse.ArgumentParser:
     """Command-line options of the replayer."""
-    parser = argparse.ArgumentParser(prog="retrace replay", description=__doc__,
+    parser = argparse.ArgumentParser(prog="retrace replay", description=plain(__doc__),
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("file", help="MCAP recording (a torn .part file works too)")
     parser.add_argument("--rate", type=float, default=None,

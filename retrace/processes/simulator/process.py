@@ -31,6 +31,7 @@ from typing import Any
 from retrace import messages
 from retrace.bus import keys
 from retrace.jackal.kinematics import WHEEL_RADIUS_M, wheel_speeds_from_twist
+from retrace.runtime.help_text import plain
 from retrace.runtime.process import ProcessRuntime, add_process_arguments
 from retrace.sim.robot import STEP_S, SimulatedRobot
 from retrace.sim.terrain import TERRAINS, TerrainMap
@@ -57,7 +58,7 @@ def _pose(text: str) -> tuple[float, float, float]:
 
 def build_parser() -> argparse.ArgumentParser:
     """Command-line options of the simulator."""
-    parser = argparse.ArgumentParser(prog="retrace sim", description=__doc__,
+    parser = argparse.ArgumentParser(prog="retrace sim", description=plain(__doc__),
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--terrain", choices=sorted(TERRAINS), default=None,
                         help="terrain everywhere the world has no patch (default: the world's, i.e. indoor)")

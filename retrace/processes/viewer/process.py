@@ -23,6 +23,7 @@ from retrace import messages
 from retrace.foxglove import topics
 from retrace.recording.replay import relative_key
 from retrace.route.format import Route, RouteError, load_route
+from retrace.runtime.help_text import plain
 from retrace.runtime.process import ProcessRuntime, add_process_arguments
 
 DEFAULT_PORT = 8765
@@ -32,7 +33,7 @@ TICK_S = 0.1
 
 def build_parser() -> argparse.ArgumentParser:
     """Options of ``retrace view``."""
-    parser = argparse.ArgumentParser(prog="retrace view", description=__doc__,
+    parser = argparse.ArgumentParser(prog="retrace view", description=plain(__doc__),
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--port", type=int, default=DEFAULT_PORT, help=f"WebSocket port (default {DEFAULT_PORT}; "
                         "0 picks a free one)")
