@@ -11,7 +11,7 @@ import re
 ROOT = "retrace"
 _CHUNK = re.compile(r"^[a-z0-9_][a-z0-9_.-]*$")
 
-# Data streams, relative to the robot's namespace (design.md, "Keys").
+# Data streams, relative to the robot's namespace (the key table in README.md).
 CAMERA_IMAGE = "camera/image"
 ODOM = "odom"
 STATUS = "status"

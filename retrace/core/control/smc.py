@@ -38,7 +38,7 @@ prints the table (converged = final error < 3 cm):
    reaching law into a proportional law, so ±25 % error in c1…c6 leaves a steady offset (up to
    2.4 cm on this sweep, 3.5–4.5 cm on longer runs in development). Inside the layer only,
    sat(s_i/τ_i) is augmented by σ_i = ∫ k_i^I·s_i/τ_i dt, clamped to |σ_i| ≤ 1 (anti-windup): a
-   standard remedy (Slotine & Li, *Applied Nonlinear Control*, §7.2, integral action). Without
+   standard remedy (Slotine & Li, *Applied Nonlinear Control*, section 7.2, integral action). Without
    item 1 it destabilises (53 % above); with it, the worst final error drops from 2.4 to 1.8 cm.
 5. **Turns on the spot regulate the heading** (``turn_in_place_heading``). With the control point
    d ahead, a robot standing still has a family of equilibria: a sideways offset ε2 of the
