@@ -1,5 +1,6 @@
 """`retrace view` against an independent Foxglove WebSocket client (the ``websockets`` package,
-speaking the protocol of foxglove/ws-protocol docs/spec.md with the subprotocol foxglove-sdk 0.30
+speaking the Foxglove WebSocket protocol as the foxglove/ws-protocol repository specifies it, with
+the subprotocol foxglove-sdk 0.30
 accepts): the channel advertisements, the server's time, and messages that decode."""
 
 from __future__ import annotations
