@@ -3,7 +3,7 @@
 Default: peer mode, multicast scouting off, listening on a random loopback port, so a process
 runs anywhere with no router and never talks to the LAN by accident. ``connect``/``listen``
 endpoints or a Zenoh JSON5 file give the robot/laptop split. Values passed to ``insert_json5``
-are JSON5 *text* (zenoh-mcap.md §0 rule 1), hence ``json.dumps`` everywhere.
+are JSON5 *text* (docs/zenoh-mcap.md §0 rule 1), hence ``json.dumps`` everywhere.
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ from typing import Any
 
 import zenoh
 
-#: Reconnect quickly after a link drop (default back-off makes it ~2 s; zenoh-mcap.md §3).
+#: Reconnect quickly after a link drop (default back-off makes it ~2 s; docs/zenoh-mcap.md §3).
 FAST_RETRY = {"period_init_ms": 100, "period_max_ms": 1000, "period_increase_factor": 1.5}
 #: A hung peer is declared dead after this lease (the side that hangs decides; §1.6).
 DEFAULT_LEASE_MS = 2000

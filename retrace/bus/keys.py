@@ -1,7 +1,7 @@
 """The key scheme: ``retrace/<robot>/<stream>`` for data, ``@live`` and ``@srv`` for the control plane.
 
 Chunks starting with ``@`` match only literally in Zenoh, so a recorder on ``retrace/<robot>/**``
-sees every data stream and none of the liveliness tokens or services (zenoh-mcap.md §1.10).
+sees every data stream and none of the liveliness tokens or services (docs/zenoh-mcap.md §1.10).
 """
 
 from __future__ import annotations

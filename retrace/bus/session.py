@@ -1,7 +1,7 @@
 """A thin typed layer over a Zenoh session: publish/subscribe messages, latest-only frames,
 request/reply, liveliness. Nothing here knows about robots.
 
-Rules it enforces so that no process stalls (zenoh-mcap.md §0): every subscription is either a
+Rules it enforces so that no process stalls (docs/zenoh-mcap.md §0): every subscription is either a
 short callback or a ``RingChannel`` (never an unread FIFO); every declared object is kept on the
 ``Bus`` until it closes; every query is finalised; every decode failure is counted and logged
 instead of raised into Zenoh's threads.

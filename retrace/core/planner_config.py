@@ -3,7 +3,7 @@
 Defaults are the SMC paper's Table 1 (Nourizadeh, Milford & Fischer) for the image processing
 system of Dall'Osto et al.: 115 × 44 images, 9 × 9 patches, NCC search ±75 px, ρ̄ = 0.1,
 75° FOV, τ_s = 0.1 m, τ_θ = 5°, K_p = K_θ = 0.01, K_s = 3 (read as the search range SR,
-reference/visual-planner.md §9), 0.35 m/s. Overrides come from a TOML file (a ``[planner]``
+docs/visual-planner.md §9), 0.35 m/s. Overrides come from a TOML file (a ``[planner]``
 table or top-level keys) and from ``--set key=value`` on the command line, in that order.
 """
 

@@ -1,6 +1,6 @@
 """Skid-steer mobile robot (SSMR) model of the paper: kinematics eq. (1), dynamics eq. (2).
 
-Sign convention (paper eq. 1, ssmr-model-and-sim.md §2): x0 is the ICR's longitudinal
+Sign convention (paper eq. 1, docs/ssmr-model-and-sim.md §2): x0 is the ICR's longitudinal
 coordinate in the body frame, forward positive, and
 
     ẋ = vx·cos θ + x0·ω·sin θ,   ẏ = vx·sin θ − x0·ω·cos θ,   θ̇ = ω.
@@ -21,7 +21,7 @@ import math
 
 @dataclasses.dataclass(frozen=True)
 class DynamicParams:
-    """c1…c6 of eq. (2). Defaults: the P3-DX-with-laser set (ssmr-model-and-sim.md §4, §11)."""
+    """c1…c6 of eq. (2). Defaults: the P3-DX-with-laser set (docs/ssmr-model-and-sim.md §4, §11)."""
 
     c1: float = 0.2604
     c2: float = 0.2509
@@ -47,7 +47,7 @@ NOMINAL_X0_M = 0.05
 
 @dataclasses.dataclass(frozen=True)
 class Limits:
-    """The Jackal's command limits (jackal_control control.yaml; ssmr-model-and-sim.md §6)."""
+    """The Jackal's command limits (jackal_control control.yaml; docs/ssmr-model-and-sim.md §6)."""
 
     max_speed_mps: float = 2.0
     max_yaw_rate_radps: float = 4.0

@@ -53,7 +53,7 @@ def reference_in_world(repeat: RecordedRun, keyframes: Trajectory | None) -> Tra
 
     A reference sits at σ = progress·(N − 1) keyframes along the route; its world pose is the
     teach ground truth interpolated between keyframes ⌊σ⌋ and ⌈σ⌉ — the taught path plus the
-    planner's timing law (metrics.md §1), free of the repeat's odometry drift.
+    planner's timing law (docs/metrics.md §1), free of the repeat's odometry drift.
     """
     import numpy as np
 

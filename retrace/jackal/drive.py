@@ -4,7 +4,7 @@ Pure logic, with every time passed in. The driver feeds commands to :class:`Comm
 arrive and asks it, on its own fixed-rate loop, what to send; :class:`TwistLimiter` applies the
 Jackal's acceleration and speed limits (diff_drive_controller ``speed_limiter.cpp`` order:
 acceleration, then velocity); :func:`wheel_targets` does the inverse kinematics and the deadband
-(jackal-rosserial.md §7.1).
+(docs/jackal-rosserial.md §7.1).
 """
 
 from __future__ import annotations

@@ -3,7 +3,7 @@
 It answers the topic request with TopicInfo for its publishers and subscribers, requests time
 every 2.5 s and unconfigures after 11 s without a reply, applies ``cmd_drive`` to a
 :class:`~retrace.jackal.wheel_model.WheelModel` and publishes ``Feedback`` (50 Hz) and
-``Status`` (1 Hz and on change) built from what the wheel model reports (jackal-rosserial.md
+``Status`` (1 Hz and on change) built from what the wheel model reports (docs/jackal-rosserial.md
 §10). Every protocol timer runs on the ``now_s`` given to :meth:`McuEmulator.tick`, so a
 simulator can drive it on sim time; :meth:`McuEmulator.run_in_thread` runs it standalone.
 

@@ -1,7 +1,7 @@
 """The host (rosserial server) side of one session with the Jackal MCU, as a pure state machine.
 
 Frames and times go in, frames to write and decoded messages come out; the driver process does
-the serial I/O. Follows rosserial_server's lifecycle (jackal-rosserial.md §4, §7.3, §9): request
+the serial I/O. Follows rosserial_server's lifecycle (docs/jackal-rosserial.md §4, §7.3, §9): request
 topics, learn ids from the TopicInfo answers (never hard-coded), check the md5 of ``cmd_drive``
 and ``feedback`` and refuse to drive on a mismatch, answer every time request, and start over
 when the MCU falls silent.

@@ -1,4 +1,4 @@
-"""The ROS1-serialised messages on the Jackal's rosserial link, byte for byte (jackal-rosserial.md §5).
+"""The ROS1-serialised messages on the Jackal's rosserial link, byte for byte (docs/jackal-rosserial.md §5).
 
 ROS1 serialisation: little-endian, no padding, fields in order; ``string`` = uint32 length +
 bytes; ``time``/``duration`` = two 32-bit words; fixed arrays have no length prefix. Decoders

@@ -1,4 +1,4 @@
-"""Jackal differential-drive kinematics: body twist ↔ wheel speeds (jackal-rosserial.md §8).
+"""Jackal differential-drive kinematics: body twist ↔ wheel speeds (docs/jackal-rosserial.md §8).
 
 The effective separation is the URDF track times jackal_control's wheel_separation_multiplier
 (0.37559 m × 1.5), which is what the stock driver uses to turn cmd_vel into wheel speeds.

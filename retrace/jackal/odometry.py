@@ -1,4 +1,4 @@
-"""Wheel odometry from the MCU's cumulative ``measured_travel`` (jackal-rosserial.md §7.2).
+"""Wheel odometry from the MCU's cumulative ``measured_travel`` (docs/jackal-rosserial.md §7.2).
 
 Pure: feed it each Feedback's travel and velocity per side, get the integrated pose back. With
 ``heading_from_gyro``, the heading integrates the IMU's yaw rate instead (fed with

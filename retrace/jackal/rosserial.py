@@ -1,6 +1,6 @@
 """rosserial protocol v2 framing: encode frames, and a streaming parser that resyncs on garbage.
 
-Frame layout (jackal-rosserial.md §3.1, from rosserial_server ``session.h``)::
+Frame layout (docs/jackal-rosserial.md §3.1, from rosserial_server ``session.h``)::
 
     FF FE | len LE16 | 255-(lenL+lenH) | topic LE16 | payload | 255-(topicL+topicH+Σpayload)
 

@@ -1,7 +1,7 @@
 """Credentials for a secured robot–laptop link: a private CA, the robot's TLS certificate,
 Zenoh user/password dictionaries, and the two Zenoh configs that use them.
 
-The robot's launcher listens on TLS and checks user/password (zenoh-mcap.md §8.2); the
+The robot's launcher listens on TLS and checks user/password (docs/zenoh-mcap.md §8.2); the
 laptop's launcher connects with the CA and its own user. A peer without both can neither join
 the network nor publish a command the driver would see. Keys and passwords are written 0600.
 """

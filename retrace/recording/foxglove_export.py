@@ -1,6 +1,6 @@
 """``retrace export --foxglove``: a recording rewritten in schemas Foxglove decodes.
 
-Foxglove does not decode msgpack (zenoh-mcap.md §6.1), so each message goes through the same
+Foxglove does not decode msgpack (docs/zenoh-mcap.md §6.1), so each message goes through the same
 translation as the live viewer (:mod:`retrace.foxglove.bridge`): images, transforms, poses,
 trails, the taught route, the planner's belief, log lines, and every message as typed JSON.
 Log time and publish time are each message's stamp: one clock, sim time in a simulation.

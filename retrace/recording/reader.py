@@ -2,7 +2,7 @@
 that is readable and a list of what was not, each with its file offset.
 
 The stock seeking reader gives up on a file without a summary and the streaming one stops at
-the first bad record (zenoh-mcap.md §4.3). This scanner walks the top-level records itself:
+the first bad record (docs/zenoh-mcap.md §4.3). This scanner walks the top-level records itself:
 a chunk whose CRC or compression is bad is reported and skipped, a length that runs past the
 end of the file is reported as truncation, and after garbage it resynchronises on the next
 plausible chunk. Messages come in file order (retrace's recorder writes them in log-time order).

@@ -1,7 +1,7 @@
 """The MCAP writer of ``retrace record``: one channel per key, a schema per message type, zstd
 chunks closed by size *or* by time, so a crash loses at most about ``flush_interval_s`` of data.
 
-An open MCAP chunk exists only in memory (zenoh-mcap.md §4.3). This writer closes the chunk and
+An open MCAP chunk exists only in memory (docs/zenoh-mcap.md §4.3). This writer closes the chunk and
 ``fsync``s the file whenever ``flush_interval_s`` has passed since the last flush, or when the
 chunk reaches ``chunk_bytes``. The file is written as ``NAME.part`` and renamed to ``NAME`` only
 after the summary and index are written, so a finished file is never mistaken for a torn one;

@@ -1,4 +1,4 @@
-"""Appearance change between runs (ssmr-model-and-sim.md §9.5): lighting, noise, passers-by.
+"""Appearance change between runs (docs/ssmr-model-and-sim.md §9.5): lighting, noise, passers-by.
 
 An :class:`Appearance` is one run's conditions, drawn from its seed: global gain and gamma,
 per-surface brightness drift, sensor noise level and a few people walking back and forth.

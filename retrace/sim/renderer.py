@@ -1,4 +1,4 @@
-"""Numpy raycaster: the camera image the robot would see from a world pose (ssmr-model-and-sim.md §9).
+"""Numpy raycaster: the camera image the robot would see from a world pose (docs/ssmr-model-and-sim.md §9).
 
 Each of the ``oversample``·W columns casts one ray that is intersected with every wall
 segment at once (rays × segments, §9.3); the nearest hit gives distance t and surface

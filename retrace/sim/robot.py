@@ -1,6 +1,6 @@
 """The simulated Jackal: eq. (2) dynamics, slip/skid layers, true pose, and wheels that do not see slip.
 
-One :class:`SimulatedRobot` is the whole plant (ssmr-model-and-sim.md §6–§8):
+One :class:`SimulatedRobot` is the whole plant (docs/ssmr-model-and-sim.md §6–§8):
 
 * the velocity loop follows the references (vx_r, ω_r) by the paper's eq. (2) with the plant's
   c1…c6 (:data:`retrace.core.ssmr.PLANT_PARAMS`); vx, ω are what the wheels turn at;

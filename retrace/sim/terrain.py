@@ -1,4 +1,4 @@
-"""Per-terrain slip and skid layers (ssmr-model-and-sim.md §7) and the terrain map of a world.
+"""Per-terrain slip and skid layers (docs/ssmr-model-and-sim.md §7) and the terrain map of a world.
 
 The dynamics of eq. (2) give the velocities the wheels see (vx, ω); the layers here turn them
 into the true body motion: longitudinal slip ratio s (OU, §7.1), lateral skid v_skid (OU, §7.2),
@@ -38,7 +38,7 @@ class TerrainParams:
 #: Every layer off: the true motion is exactly the paper's eq. (1) with the plant's x0.
 NO_SLIP = TerrainParams("none", 0.0, 0.0, 1.0, 0.0, 1.0, 1.0, 0.0, k_icr_s2_per_rad=0.0)
 
-#: The terrain table of ssmr-model-and-sim.md §7.6. Wet grass: 25 % slip and 0.1 m/s skid as the
+#: The terrain table of docs/ssmr-model-and-sim.md §7.6. Wet grass: 25 % slip and 0.1 m/s skid as the
 #: paper states (Section V-B); carpet is where the paper's indoor runs were; the rest are design
 #: defaults.
 TERRAINS: dict[str, TerrainParams] = {

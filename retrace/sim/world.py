@@ -3,7 +3,7 @@
 A world file is TOML a user can edit (see ``retrace/sim/worlds/default.toml``): polyline
 ``[[wall]]``s, ``[[box]]``es and ``[[pillar]]``s, each with a procedural texture kind, plus the
 floor's value-noise cell and contrast and the terrain patches. Loading turns it into flat numpy
-arrays of segments (ssmr-model-and-sim.md §9.1) that the renderer intersects in one go, and an
+arrays of segments (docs/ssmr-model-and-sim.md §9.1) that the renderer intersects in one go, and an
 atlas of textures generated deterministically from ``texture_seed`` (no image files needed).
 """
 

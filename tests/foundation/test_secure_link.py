@@ -85,7 +85,7 @@ def test_secured_split(tmp_path: Path, bus_env, monkeypatch) -> None:
         assert _pong_received(insider, "robot-pong") == before
         # while the insider's pings do arrive
         pub = insider.publisher(keys.PING, messages.Ping, command=True)
-        assert pub.wait_matched(10)  # a put before the route exists is lost (zenoh-mcap.md pitfall 14)
+        assert pub.wait_matched(10)  # a put before the route exists is lost (docs/zenoh-mcap.md pitfall 14)
 
         def ping_arrives() -> bool:
             pub.put(messages.Ping(pub.next_seq(), time.time_ns(), ""))

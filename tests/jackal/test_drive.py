@@ -1,4 +1,4 @@
-"""Command gate (freshness, watchdog on two clocks), limits and inverse kinematics (§7.1)."""
+"""Command gate (freshness, watchdog on two clocks), limits and inverse kinematics (docs/jackal-rosserial.md §7.1)."""
 
 from __future__ import annotations
 

@@ -150,7 +150,7 @@ def test_pwm_and_none_modes(rig) -> None:
 def test_raw_mode_passes_control_bytes_unchanged(rig) -> None:
     emu, host = rig
     handshake(host)
-    # a payload full of bytes a cooked tty would eat or translate (§10 pitfall)
+    # a payload full of bytes a cooked tty would eat or translate (docs/jackal-rosserial.md §10 pitfall)
     value = struct.unpack("<f", bytes((0x0A, 0x0D, 0x11, 0x13)))[0]
     other = struct.unpack("<f", bytes((0x03, 0x7F, 0x04, 0x41)))[0]
     host.send(110, jm.Drive(jm.MODE_VELOCITY, value, other).encode())

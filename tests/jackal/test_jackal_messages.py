@@ -1,4 +1,4 @@
-"""ROS1 serialisation of the Jackal's messages: layouts and sizes (jackal-rosserial.md §5), the
+"""ROS1 serialisation of the Jackal's messages: layouts and sizes (docs/jackal-rosserial.md §5), the
 genmsg md5 rule, and strict decoding of malformed payloads."""
 
 from __future__ import annotations

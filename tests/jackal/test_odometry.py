@@ -1,6 +1,6 @@
 """Odometry from measured_travel: a straight run and a turn on the spot integrate to the expected
 pose (wheels driven by the emulator's first-order wheel model, sampled at 50 Hz like Feedback);
-an arc matches the circle; encoder jumps and NaN are rejected (jackal-rosserial.md §7.2)."""
+an arc matches the circle; encoder jumps and NaN are rejected (docs/jackal-rosserial.md §7.2)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""rosserial v2 framing against the reference's hex test vectors (jackal-rosserial.md §3.3), and
+"""rosserial v2 framing against the reference's hex test vectors (docs/jackal-rosserial.md §3.3), and
 the streaming parser's resync on garbage, bad checksums, fake headers and split input."""
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ from retrace.jackal import jackal_messages as jm
 from retrace.jackal import rosserial
 from retrace.jackal.rosserial import Frame, FrameParser, encode_frame
 
-# Test vectors, copied from jackal-rosserial.md §3.3.
+# Test vectors, copied from docs/jackal-rosserial.md §3.3.
 VECTORS = {
     "request topics": (0, b"", "FF FE 00 00 FF 00 00 FF"),
     "tx stop": (11, b"", "FF FE 00 00 FF 0B 00 F4"),

@@ -1,4 +1,4 @@
-"""Cross-track statistics: arc-length weighting and the weighted P95 (metrics.md §3.2)."""
+"""Cross-track statistics: arc-length weighting and the weighted P95 (docs/metrics.md §3.2)."""
 
 from __future__ import annotations
 

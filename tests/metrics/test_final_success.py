@@ -1,4 +1,4 @@
-"""Final errors (§5), success criteria and the Wilson interval (§6.1, test vector 6)."""
+"""Final errors (docs/metrics.md §5), success criteria and the Wilson interval (docs/metrics.md §6.1, test vector 6)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Keyframe-indexed errors: Hungarian assignment, ±20 % window, 30° gate, signs (metrics.md §4)."""
+"""Keyframe-indexed errors: Hungarian assignment, ±20 % window, 30° gate, signs (docs/metrics.md §4)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Projection onto the taught polyline: point-to-segment, monotone window, side (metrics.md §3.1, §9)."""
+"""Projection onto the taught polyline: point-to-segment, monotone window, side (docs/metrics.md §3.1, §9)."""
 
 from __future__ import annotations
 

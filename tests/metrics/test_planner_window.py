@@ -1,4 +1,4 @@
-"""Planner-quality metrics (§7) and the evaluation window (§1.1)."""
+"""Planner-quality metrics (docs/metrics.md §7) and the evaluation window (docs/metrics.md §1.1)."""
 
 from __future__ import annotations
 

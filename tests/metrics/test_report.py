@@ -1,4 +1,4 @@
-"""evaluate_run end to end on synthetic runs, aggregate, format_table and JSON (metrics.md §8)."""
+"""evaluate_run end to end on synthetic runs, aggregate, format_table and JSON (docs/metrics.md §8)."""
 
 from __future__ import annotations
 
@@ -115,7 +115,7 @@ def test_off_path_start_uses_l0_and_settling() -> None:
 
 def test_start_near_the_return_leg_needs_the_initial_arc_length() -> None:
     # 0.6 m to the left of the start is 0.38 m from the return leg's end: a global first search
-    # snaps there (as metrics.md prescribes), and centring it on s = 0 fixes it.
+    # snaps there (as docs/metrics.md prescribes), and centring it on s = 0 fixes it.
     run = offset_run(converging_offset(0.6))
     snapped = evaluate_run(TEACH, run, reference=reference(), keyframes=KEYFRAMES)
     assert snapped.series.s_m[0] > snapped.path_length_m - 0.1

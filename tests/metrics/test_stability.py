@@ -1,4 +1,4 @@
-"""Stability S1–S3, settling distance, drift and command activity (metrics.md §6.2)."""
+"""Stability S1–S3, settling distance, drift and command activity (docs/metrics.md §6.2)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Time-indexed errors against a reference (metrics.md §2, test vector 3)."""
+"""Time-indexed errors against a reference (docs/metrics.md §2, test vector 3)."""
 
 from __future__ import annotations
 
@@ -58,7 +58,7 @@ def test_heading_error_wraps_and_mae_is_in_degrees() -> None:
 
 
 def test_reference_distance_between_the_mae_bounds() -> None:
-    # metrics.md's consistency check: (MAE_x + MAE_y)/√2 ≤ mean |(e_x, e_y)| ≤ MAE_x + MAE_y.
+    # docs/metrics.md's consistency check: (MAE_x + MAE_y)/√2 ≤ mean |(e_x, e_y)| ≤ MAE_x + MAE_y.
     rng = np.random.default_rng(3)
     for _ in range(20):
         t = np.arange(200) * 0.05

@@ -1,4 +1,4 @@
-"""Trajectory validation and fixed-rate resampling (metrics.md §1)."""
+"""Trajectory validation and fixed-rate resampling (docs/metrics.md §1)."""
 
 from __future__ import annotations
 

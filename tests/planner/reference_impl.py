@@ -1,7 +1,7 @@
 """Straightforward, slow reference implementations used to check the fast image core.
 
 Brute-force patch normalisation over truncated windows and a per-offset Pearson NCC loop
-(numpy/scipy), written directly from reference/visual-planner.md §4 and §5.2.
+(numpy/scipy), written directly from docs/visual-planner.md §4 and §5.2.
 """
 
 from __future__ import annotations

@@ -172,7 +172,7 @@ def test_pixel_to_angle_conversion() -> None:
 @settings(max_examples=60, deadline=None)
 @given(k=st.integers(min_value=-45, max_value=45), seed=st.integers(0, 10_000))
 def test_circular_shift_by_k_is_found_as_offset_k(k: int, seed: int) -> None:
-    # roll(T, −k) moves content left by k → offset +k (reference §5.1). Near |k| = W/2 the wrapped
+    # roll(T, −k) moves content left by k → offset +k (docs/visual-planner.md §5.1). Near |k| = W/2 the wrapped
     # copy overlaps as many columns as the true one, so the range stops where the true one clearly wins.
     t = random_norm(seed)
     assert match(t, np.roll(t, -k, axis=1)).offset_px == k

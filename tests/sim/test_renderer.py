@@ -1,4 +1,4 @@
-"""Renderer checks of ssmr-model-and-sim.md §9.7: yaw scale and sign, parallax, identity,
+"""Renderer checks of docs/ssmr-model-and-sim.md §9.7: yaw scale and sign, parallax, identity,
 determinism, and same-pose correlation after an appearance change."""
 
 from __future__ import annotations

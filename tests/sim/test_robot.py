@@ -28,7 +28,7 @@ def _run_steady(robot: SimulatedRobot, vx: float, omega: float, t_s: float, dt_s
 
 @pytest.mark.parametrize(("yaw", "expected"), [(0.0, (0.0, -0.05)), (math.pi / 2, (0.05, 0.0))])
 def test_x0_sign_turn_on_the_spot_swings_the_reference_point_right(yaw: float, expected: tuple[float, float]) -> None:
-    # reference §2.4 cases 1–2: x0 = +0.05 m, vx = 0, ω = +1 rad/s
+    # docs/ssmr-model-and-sim.md §2.4 cases 1–2: x0 = +0.05 m, vx = 0, ω = +1 rad/s
     robot = SimulatedRobot("none", start_pose=(0.0, 0.0, yaw), odom_noise=OdometryNoise(0, 0))
     _run_steady(robot, 0.0, 1.0, 0.001, 0.001)
     gt = robot.ground_truth()

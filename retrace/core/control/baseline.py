@@ -1,6 +1,6 @@
 """The baseline: Dall'Osto et al.'s drive-to-pose controller with its published gains and
 velocity scaling (QVPR/teach-repeat ``nodes/drive_to_pose_controller.py``, as documented in the
-planner reference §8–9), for side-by-side comparison with the SMC.
+planner docs/visual-planner.md §8–9), for side-by-side comparison with the SMC.
 
 Faithful to the public node: polar errors (ρ, α, β), turn on the spot inside r_turn, the
 velocity scaling that drives at v_max on non-stopping goals, no reversing. Its goal is the

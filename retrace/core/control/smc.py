@@ -59,8 +59,8 @@ import math
 from retrace.core.control.errors import BodyErrors, TrackingReference, TrackingState, body_errors
 from retrace.core.ssmr import DynamicParams
 
-#: Controller nominal c1…c6: the simulator plant's (P3-DX with laser, ssmr-model-and-sim.md §4)
-#: deliberately perturbed within the ±25 % the design tolerates (reference §4 "design defaults").
+#: Controller nominal c1…c6: the simulator plant's (P3-DX with laser, docs/ssmr-model-and-sim.md §4)
+#: deliberately perturbed within the ±25 % the design tolerates (docs/ssmr-model-and-sim.md §4 "design defaults").
 NOMINAL_C = DynamicParams(c1=0.2604 * 1.15, c2=0.2509 * 0.85, c3=-0.0005 * 1.25, c4=0.9965 * 0.90,
                           c5=0.0026 * 0.80, c6=1.0768 * 1.10)
 

@@ -1,4 +1,4 @@
-"""Dall'Osto et al.'s continuous corrections (reference/visual-planner.md §7.5), as pure functions.
+"""Dall'Osto et al.'s continuous corrections (docs/visual-planner.md §7.5), as pure functions.
 
 Orientation: Δθ = (1 − u)·δ_{n−1} + u·δ_n, rc = K_θ·Δθ (CCW positive; a positive image offset
 means the robot is yawed clockwise or displaced right of the path, so it steers left).
@@ -60,7 +60,7 @@ def consistent_heading(delta_rad: float, recent_rad: Sequence[float], gate_deg: 
 
 
 def reduced_search_range(n: int, count: int, search_range: int) -> int:
-    """SR' = min(SR, n − 1, N − n − 1): symmetric window inside the route (reference §11 item 10)."""
+    """SR' = min(SR, n − 1, N − n − 1): symmetric window inside the route (docs/visual-planner.md §11 item 10)."""
     return max(0, min(search_range, n - 1, count - n - 1))
 
 
@@ -70,7 +70,7 @@ def along_path_position(
     """pos (in goal spacings, > 0: further along than odometry believes), or None if nothing matched.
 
     Uses teach indices n−SR'−1 … n+SR' (2·SR'+2 of them; n+SR'+1 is not used), weights
-    (j − n) + 0.5; skipped when Σρ̂ = 0 (reference §11 item 9).
+    (j − n) + 0.5; skipped when Σρ̂ = 0 (docs/visual-planner.md §11 item 9).
     """
     sr = reduced_search_range(n, count, search_range)
     weights, rhos = [], []

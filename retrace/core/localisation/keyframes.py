@@ -1,4 +1,4 @@
-"""Teach: when to save a keyframe (reference §3.2; Table 1's τ_s, τ_θ)."""
+"""Teach: when to save a keyframe (docs/visual-planner.md §3.2; Table 1's τ_s, τ_θ)."""
 
 from __future__ import annotations
 
@@ -16,5 +16,5 @@ def keyframe_due(last_saved: Pose | None, pose: Pose, distance_m: float, angle_d
 
 
 def zeroed(zero: Pose, odom_pose: Pose) -> Pose:
-    """Teach pose relative to the first odometry pose: Z⁻¹ ∘ o (reference §3.1)."""
+    """Teach pose relative to the first odometry pose: Z⁻¹ ∘ o (docs/visual-planner.md §3.1)."""
     return compose(inverse(zero), odom_pose)

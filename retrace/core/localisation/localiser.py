@@ -3,11 +3,11 @@
 State: the transform A (taught frame → odometry frame), the current segment of the taught path
 and the reference's progress. On each image the query is matched against the 2·K_s+3
 keyframes around the next goal; Dall'Osto et al.'s heading correction rotates the path about the
-robot and their along-path correction slides it along its tangent (reference §7.5), both as an
+robot and their along-path correction slides it along its tangent (docs/visual-planner.md §7.5), both as an
 update of A, so they persist for the rest of the route. A short sequence of frames, aligned by
 odometry, votes for the matched keyframe; when that vote is confident and disagrees with the
 belief by more than a keyframe, progress is pulled towards it (relocalisation). Global
-localisation against all keyframes picks the start (reference §7.2). ``lost`` when images stop
+localisation against all keyframes picks the start (docs/visual-planner.md §7.2). ``lost`` when images stop
 matching, the camera stops, or the robot is too far from the path.
 A frame is judged where odometry had the robot at the frame's stamp (interpolated from the last
 odometry messages), not at the newest odometry: a camera's latency, or a frame that crosses a
@@ -272,7 +272,7 @@ class RepeatLocaliser:
         return self._correct(stamp_ns, image)
 
     def _start(self, stamp_ns: int, image: np.ndarray) -> CorrectionResult | None:
-        """Global localisation (reference §7.2) or start at keyframe 0."""
+        """Global localisation (docs/visual-planner.md §7.2) or start at keyframe 0."""
         indices = np.arange(self.count)
         offsets, rhos = self._match(image, indices)
         if self.config.global_localisation:
@@ -352,8 +352,8 @@ class RepeatLocaliser:
         if best < cfg.correction_min_correlation:
             self.rejected["correction_weak_match"] += 1
         elif self.state == REPEATING and not turning:
-            # Gains act per frame (reference §7.5); with gain_rate_hz they are per frame at that rate,
-            # so a slower camera corrects as fast per second (reference §11 item 8).
+            # Gains act per frame (docs/visual-planner.md §7.5); with gain_rate_hz they are per frame at that rate,
+            # so a slower camera corrects as fast per second (docs/visual-planner.md §11 item 8).
             rate = 1.0 if cfg.gain_rate_hz <= 0 else min(3.0, self.frame_interval_s * cfg.gain_rate_hz)
             by_index = {int(j): float(r) for j, r in zip(indices, rhos, strict=True)}
             k_prev, k_next = n - 1 - lo, n - lo
@@ -400,7 +400,7 @@ class RepeatLocaliser:
         """Rotate the path about the robot by rc (CCW), slide it back by ``forward_m`` and right by ``left_m``.
 
         In the taught frame the robot turns by −rc, moves ``forward_m`` along the segment's direction
-        of travel (the goal ahead comes nearer, reference §7.5 (c)) and ``left_m`` to its left.
+        of travel (the goal ahead comes nearer, docs/visual-planner.md §7.5 (c)) and ``left_m`` to its left.
         """
         x, y, yaw = self._taught_pose()
         i = self.segment

@@ -21,7 +21,7 @@ import dataclasses
 import math
 
 #: A robot slower than this, turning slower than TURN_GATE_RADPS, skids proportionally less; one
-#: standing still does not skid (the simulator's motion gate, ssmr-model-and-sim.md §7.2).
+#: standing still does not skid (the simulator's motion gate, docs/ssmr-model-and-sim.md §7.2).
 SPEED_GATE_MPS = 0.1
 TURN_GATE_RADPS = 0.5
 

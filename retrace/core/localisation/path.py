@@ -1,7 +1,7 @@
 """The taught path as a smooth curve through the keyframes, parametrised by λ ∈ [0, N−1].
 
 λ = i + u lies on segment i (keyframe i → i+1). A segment shorter than r_turn is a turn on the
-spot (reference §7.4): position fixed, yaw interpolated. Other segments are cubic Hermite curves
+spot (docs/visual-planner.md §7.4): position fixed, yaw interpolated. Other segments are cubic Hermite curves
 whose end tangents follow the taught headings (so the desired heading matches the desired
 velocity, as a nonholonomic tracking controller needs) with the curvature in closed form.
 """
@@ -16,7 +16,7 @@ import numpy as np
 from retrace.core.localisation.se2 import Pose, wrap
 
 #: A turn on the spot counts as done within this heading of its end (Dall'Osto et al.'s Jackal
-#: goal_theta_tolerance is of this order; reference §7.4).
+#: goal_theta_tolerance is of this order; docs/visual-planner.md §7.4).
 TURN_TOLERANCE_RAD = math.radians(1.0)
 #: Samples ``TaughtPath.sample`` keeps (by λ) before starting afresh.
 RECENT_SAMPLES = 64
@@ -220,7 +220,7 @@ class TaughtPath:
 
     def _reached(self, i: int, u: float) -> bool:
         """Whether segment i is done at u: u ≥ 1, or within TURN_TOLERANCE_RAD of a turn's end
-        (a turning goal is reached within a heading tolerance, reference §7.4; without it a robot
+        (a turning goal is reached within a heading tolerance, docs/visual-planner.md §7.4; without it a robot
         that stops 0.2° short of a turn's reversal would never be past it)."""
         if u >= 1.0:
             return True

@@ -1,4 +1,4 @@
-"""Planar poses (x, y, θ) as tuples: composition, inverse, relative pose (reference §1)."""
+"""Planar poses (x, y, θ) as tuples: composition, inverse, relative pose (docs/visual-planner.md §1)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Evaluation metrics for teach-and-repeat runs (metrics.md): pure functions on numpy arrays.
+"""Evaluation metrics for teach-and-repeat runs (docs/metrics.md): pure functions on numpy arrays.
 
 Entry points: :func:`evaluate_run` (one run against the teach ground truth → :class:`RunReport`),
 :func:`aggregate` (runs → summary dict) and :func:`format_table` (the paper's Table 2 layout).

@@ -1,4 +1,4 @@
-"""Angle wrapping for arrays (metrics.md §1: wrap maps to (−π, π])."""
+"""Angle wrapping for arrays (docs/metrics.md §1: wrap maps to (−π, π])."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Command activity / chattering of the commands actually sent (metrics.md §6.2 diagnostics)."""
+"""Command activity / chattering of the commands actually sent (docs/metrics.md §6.2 diagnostics)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Every default of the evaluation (metrics.md), in one place, so a table can state them."""
+"""Every default of the evaluation (docs/metrics.md), in one place, so a table can state them."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ from retrace.core.ssmr import JACKAL_LIMITS
 
 @dataclasses.dataclass(frozen=True)
 class SuccessThresholds:
-    """Per-run success criteria of metrics.md §6.1."""
+    """Per-run success criteria of docs/metrics.md §6.1."""
 
     #: Criterion 1: final position error to the last teach keyframe.
     goal_radius_m: float = 0.3
@@ -24,7 +24,7 @@ class SuccessThresholds:
 
 @dataclasses.dataclass(frozen=True)
 class MetricsConfig:
-    """Defaults of metrics.md §1–§7; report them with the results."""
+    """Defaults of docs/metrics.md §1–§7; report them with the results."""
 
     # §1 resampling of the repeat ground truth.
     resample_rate_hz: float = 20.0
@@ -41,7 +41,7 @@ class MetricsConfig:
     # §3.1 monotone projection window around the previous arc length.
     window_back_m: float = 0.5
     window_forward_m: float = 2.0
-    #: Where the first sample's search is centred: None = a global search (metrics.md §3.1);
+    #: Where the first sample's search is centred: None = a global search (docs/metrics.md §3.1);
     #: 0.0 suits runs known to start at the route's start near another leg of the route.
     initial_arc_length_m: float | None = None
     # §3.3 turn-on-spot parts of the taught path (segment headings undefined there):

@@ -1,4 +1,4 @@
-"""Path-based, time-free errors: cross-track (reading (i)), heading to path, along-track (§3.2–3.4)."""
+"""Path-based, time-free errors: cross-track (reading (i)), heading to path, along-track (docs/metrics.md §3.2–3.4)."""
 
 from __future__ import annotations
 
@@ -16,7 +16,7 @@ from retrace.core.metrics.trajectory import FloatArray
 
 @dataclasses.dataclass(frozen=True)
 class CrossTrackStats:
-    """Cross-track statistics of signed d: time-averaged and arc-length-averaged (§3.2).
+    """Cross-track statistics of signed d: time-averaged and arc-length-averaged (docs/metrics.md §3.2).
 
     ``mean_abs`` mean |d|, ``rms``, ``p95`` of |d| (time: numpy linear interpolation; arc:
     weighted inverted CDF), ``max_abs``, ``mean`` the signed bias (+ = left of the path).
@@ -38,7 +38,7 @@ def cross_track_stats(
 
 @dataclasses.dataclass(frozen=True)
 class PathHeadingStats:
-    """|e_ψ| against the matched segment, degrees; turn-on-spot samples reported apart (§3.3)."""
+    """|e_ψ| against the matched segment, degrees; turn-on-spot samples reported apart (docs/metrics.md §3.3)."""
 
     mean_abs_deg: float
     rms_deg: float
@@ -72,7 +72,7 @@ def path_heading_stats(
 
 @dataclasses.dataclass(frozen=True)
 class AlongTrackStats:
-    """e_s = s_k − s_d(t_k), positive = ahead of schedule (§3.4)."""
+    """e_s = s_k − s_d(t_k), positive = ahead of schedule (docs/metrics.md §3.4)."""
 
     mean_m: float
     mean_abs_m: float

@@ -1,4 +1,4 @@
-"""Final pose error at t_end against the last teach keyframe (metrics.md §5)."""
+"""Final pose error at t_end against the last teach keyframe (docs/metrics.md §5)."""
 
 from __future__ import annotations
 

@@ -1,6 +1,6 @@
-"""Keyframe-indexed errors in the style of Dall'Osto et al. — reading (iii) (metrics.md §4).
+"""Keyframe-indexed errors in the style of Dall'Osto et al. — reading (iii) (docs/metrics.md §4).
 
-Follows QVPR/teach-repeat ``scripts/ground_truth_post_processing.py`` as metrics.md describes
+Follows QVPR/teach-repeat ``scripts/ground_truth_post_processing.py`` as docs/metrics.md describes
 it: Hungarian assignment on squared distance, ±20 % index window, 30° heading gate, teach
 minus repeat in the teach frame.
 """

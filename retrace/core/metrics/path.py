@@ -1,4 +1,4 @@
-"""The taught path as a dense polyline, and projection onto it (metrics.md §3.1).
+"""The taught path as a dense polyline, and projection onto it (docs/metrics.md §3.1).
 
 Vertices are every teach ground-truth sample (not only the keyframes: chords cut corners by
 Δs²/8R, comparable to the errors measured). Projection is point-to-segment with a monotone
@@ -150,7 +150,7 @@ def _turn_on_spot_segments(vertices_m: FloatArray, s_m: FloatArray, vertex_yaw_r
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class PathProjection:
-    """Per-sample closest points on the taught path (metrics.md §3.1)."""
+    """Per-sample closest points on the taught path (docs/metrics.md §3.1)."""
 
     #: Unsigned cross-track distance d_k.
     distance_m: FloatArray
@@ -241,7 +241,7 @@ def project(
 
 def path_heading_errors(path: TaughtPath, projection: PathProjection, yaw_rad: FloatArray) -> FloatArray:
     """e_ψ,k = wrap(θ_k − ψ(s_k)), ψ the teach GT heading interpolated at the sample's arc length
-    (metrics.md §3.3's alternative to the matched segment's heading). A segment's direction is
+    (docs/metrics.md §3.3's alternative to the matched segment's heading). A segment's direction is
     noise where the taught positions jitter by millimetres (lateral skid on wet grass swings a
     5 mm segment by tens of degrees); the robot's own heading does not. A path given as points
     only has its segment headings as vertex headings, so the two coincide there."""

@@ -1,4 +1,4 @@
-"""Planner-quality metrics against the GT progress (metrics.md §7)."""
+"""Planner-quality metrics against the GT progress (docs/metrics.md §7)."""
 
 from __future__ import annotations
 

@@ -1,6 +1,6 @@
 """One run's evaluation against the teach ground truth, aggregation over runs, and Table 2.
 
-``evaluate_run`` wires the metric modules together in the order metrics.md prescribes:
+``evaluate_run`` wires the metric modules together in the order docs/metrics.md prescribes:
 resample (§1) → window start (§1.1) → monotone projection (§3.1) → window end → per-window
 statistics (§2–§7). ``aggregate`` and ``format_table`` follow the reporting rules of §8:
 every "distance error" is named by its reading (i), (ii) or (iii).
@@ -64,7 +64,7 @@ class RunSeries:
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class RunReport:
-    """Everything measured for one repeat run (metrics.md §8), with the settings used."""
+    """Everything measured for one repeat run (docs/metrics.md §8), with the settings used."""
 
     label: str
     seed: int | None
@@ -476,7 +476,7 @@ def _table_notes(rows: Sequence[tuple[str, Mapping[str, Any]]]) -> list[str]:
         f"−{c['window_back_m']}/+{c['window_forward_m']} m), time-averaged; mean over runs.",
         "  max dist. (i): the largest |d| of any run.",
         "  (ii) reference distance: mean |(e_x, e_y)| to the time-indexed reference point (— without a reference);",
-        "       r(t) is the reference the run's own planner published, for the baseline too (metrics.md §1 would",
+        "       r(t) is the reference the run's own planner published, for the baseline too (docs/metrics.md §1 would",
         "       take the SMC run's; against it the baseline, about 1 m behind its pace, reads ~1 m); MAE x, y, θ too.",
         "  (iii) keyframe distance: mean |p_K − p_q| after Hungarian assignment (±20 % window, 30° gate).",
         f"Success: goal ≤ {s['goal_radius_m']} m and ≤ {math.degrees(s['goal_heading_rad']):.0f}°, max |d| ≤ "

@@ -1,4 +1,4 @@
-"""Stability criteria S1–S3 and the drift diagnostic (metrics.md §6.2)."""
+"""Stability criteria S1–S3 and the drift diagnostic (docs/metrics.md §6.2)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Summary statistics of error samples, unweighted and weighted (metrics.md §3.2)."""
+"""Summary statistics of error samples, unweighted and weighted (docs/metrics.md §3.2)."""
 
 from __future__ import annotations
 

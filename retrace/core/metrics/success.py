@@ -1,4 +1,4 @@
-"""Per-run success (metrics.md §6.1) and the Wilson interval of a success rate."""
+"""Per-run success (docs/metrics.md §6.1) and the Wilson interval of a success rate."""
 
 from __future__ import annotations
 

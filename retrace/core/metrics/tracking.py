@@ -1,4 +1,4 @@
-"""Time-indexed tracking errors against a reference trajectory (metrics.md §2).
+"""Time-indexed tracking errors against a reference trajectory (docs/metrics.md §2).
 
 Errors are actual minus reference; absolute statistics equal the paper's desired-minus-actual.
 """

@@ -1,4 +1,4 @@
-"""Time-stamped planar pose sequences and their fixed-rate resampling (metrics.md §1)."""
+"""Time-stamped planar pose sequences and their fixed-rate resampling (docs/metrics.md §1)."""
 
 from __future__ import annotations
 
@@ -113,7 +113,7 @@ def resample(
     t_start_s: float | None = None,
     t_end_s: float | None = None,
 ) -> Trajectory:
-    """The trajectory on the fixed grid t_start + k/rate within [t_start, t_end] (metrics.md §1).
+    """The trajectory on the fixed grid t_start + k/rate within [t_start, t_end] (docs/metrics.md §1).
 
     Defaults to the trajectory's own span. The grid never extrapolates beyond the samples.
     """

@@ -1,4 +1,4 @@
-"""The evaluation window [t_start, t_end] of a run, and the optional L0 exclusion (metrics.md §1.1)."""
+"""The evaluation window [t_start, t_end] of a run, and the optional L0 exclusion (docs/metrics.md §1.1)."""
 
 from __future__ import annotations
 

@@ -1,6 +1,6 @@
 """Image core of the visual planner: greyscale, area resize, patch normalisation, NCC sweep.
 
-Follows Dall'Osto, Fischer & Milford (IROS 2021) as specified in reference/visual-planner.md
+Follows Dall'Osto, Fischer & Milford (IROS 2021) as specified in docs/visual-planner.md
 §4–§6; pure functions on numpy arrays, no I/O.
 """
 

@@ -1,4 +1,4 @@
-"""Horizontal normalised cross-correlation sweep (reference/visual-planner.md §5.1–§5.2, §5.4).
+"""Horizontal normalised cross-correlation sweep (docs/visual-planner.md §5.1–§5.2, §5.4).
 
 The reference (teach) image is padded with D zero columns on each side and the query slides
 over it; offset k − D of window k. A positive offset means the query's content sits further
@@ -85,7 +85,7 @@ class MatchResult:
     """Best offset (px), its correlation, the whole curve (offsets −D … +D) and a degenerate flag.
 
     ``degenerate`` is True when the query or every window has zero variance: then the curve is
-    all zero, offset 0, correlation 0 (reference §11 item 2: never NaN).
+    all zero, offset 0, correlation 0 (docs/visual-planner.md §11 item 2: never NaN).
     """
 
     offset_px: int
@@ -186,5 +186,5 @@ def match(reference_image: np.ndarray, query_image: np.ndarray, search_range_px:
 
 
 def offset_to_rad(offset_px: float, fov_deg: float = 75.0, width_px: int = 115) -> float:
-    """Image offset → heading angle, equal angle per column (reference §6): δ = px·FOV/W."""
+    """Image offset → heading angle, equal angle per column (docs/visual-planner.md §6): δ = px·FOV/W."""
     return offset_px * math.radians(fov_deg) / width_px

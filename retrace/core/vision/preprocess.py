@@ -1,4 +1,4 @@
-"""Image preprocessing of the visual planner (reference/visual-planner.md §4).
+"""Image preprocessing of the visual planner (docs/visual-planner.md §4).
 
 Greyscale (OpenCV BGR weights), optional removal of rows (to keep a forward-looking band),
 INTER_AREA resize to W × H, and 9 × 9 patch normalisation over truncated border windows with
@@ -71,7 +71,7 @@ def patch_normalise(image: np.ndarray, patch_size: int = 9) -> np.ndarray:
     """Local (I − μ)/σ over truncated patch_size² windows, population σ, 0/0 → 0, clip [−1, 1].
 
     Window sums come from box filters with zero borders, exact for integer-valued input (uint8
-    frames), so the result equals a brute-force loop to rounding (reference §4 step 3).
+    frames), so the result equals a brute-force loop to rounding (docs/visual-planner.md §4 step 3).
     """
     if patch_size < 1 or patch_size % 2 == 0:
         raise ValueError(f"patch size must be odd and positive, got {patch_size}")

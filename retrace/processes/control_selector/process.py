@@ -3,7 +3,7 @@
 Selection is request/reply on ``@srv/control/select`` (``name=NAME``; ``none`` stops; no
 parameter: read the active one and the live ones); a controller without a liveliness token, or
 one alive but not publishing, is refused with the reason. One lock covers the active name and
-forwarding, so a switch is atomic at the single consumer (zenoh-mcap.md §7.3).
+forwarding, so a switch is atomic at the single consumer (docs/zenoh-mcap.md §7.3).
 
 Safety chain (§7.4): when the active controller's token disappears (killed), the mux switches to
 the first live, publishing ``--fallback``, or to none with an explicit zero on ``cmd_vel`` at
