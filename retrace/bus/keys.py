@@ -22,7 +22,9 @@ CMD_VEL = "cmd_vel"
 CONTROL_ACTIVE = "control/active"
 SIM_GROUND_TRUTH = "sim/ground_truth"
 SIM_CLOCK = "sim/clock"
-LOG = "log"
+#: Process log lines: ``@log/<kind>/<name>`` (an ``@`` chunk, so ``**`` does not match them:
+#: a tool that wants them asks for ``Keys.all_logs``).
+LOG = "@log"
 PING = "diagnostics/ping"
 PONG = "diagnostics/pong"
 
@@ -59,6 +61,15 @@ class Keys:
     def all_data(self) -> str:
         """Key expression that matches every data stream of the robot (not @live, not @srv)."""
         return f"{self.prefix}/**"
+
+    @property
+    def all_logs(self) -> str:
+        """Key expression of every process's log lines (``retrace/<robot>/@log/**``)."""
+        return f"{self.prefix}/{LOG}/**"
+
+    def log(self, kind: str, name: str) -> str:
+        """Stream of one process's log lines, relative: ``@log/<kind>/<name>``."""
+        return f"{LOG}/{check_chunk(kind)}/{check_chunk(name)}"
 
     def liveliness(self, kind: str, name: str, instance: str) -> str:
         """Token of one process instance: ``retrace/<robot>/@live/<kind>/<name>/<instance>``."""

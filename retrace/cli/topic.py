@@ -1,7 +1,7 @@
 """``retrace topic list`` and ``retrace topic hz KEY…``: what flows on the bus, like ``ros2 topic``.
 
     retrace topic list            every key with traffic: message type, rate, size, publishers
-    retrace topic hz KEY…         rates of the given keys (``camera/image``, ``cmd_vel/*``) every second
+    retrace topic hz KEY…         rates of the given keys (``camera/image``, ``cmd_vel/*``, ``@log/**``)
 
 Rates are judged two ways: from the messages' own stamps (the robot's clock; sim time in a
 simulation) and from when they arrive here (the wall clock). Both are printed; they differ when
@@ -134,7 +134,7 @@ def summary_json(key: str, s: TrafficSummary) -> dict[str, object]:
 
 
 def _list(bus: Bus, args: argparse.Namespace) -> int:
-    traffic = Traffic(bus, [bus.keys.all_data], 1000)
+    traffic = Traffic(bus, [bus.keys.all_data, bus.keys.all_logs], 1000)
     time.sleep(max(0.1, args.duration))
     summaries = traffic.summaries()
     declared = publishers(bus)

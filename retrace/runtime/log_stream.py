@@ -1,4 +1,5 @@
-"""Every process's log lines also go on the bus (key ``log``), for `retrace view` and the recorder.
+"""Every process's log lines also go on the bus (``@log/<kind>/<name>``), for `retrace view` and
+the recorder.
 
 The handler sits beside the stderr handler: a line that reaches stderr is also published as a
 ``LogRecord``, stamped on the process clock (sim time under ``--sim-time``), so it lines up with
@@ -14,7 +15,6 @@ import time
 from collections.abc import Callable
 
 from retrace import messages
-from retrace.bus import keys
 from retrace.bus.session import Bus
 
 #: Lines a burst may have, and lines per second after it.
@@ -46,11 +46,11 @@ class TokenBucket:
 class BusLogHandler(logging.Handler):
     """Publishes each log record as a ``LogRecord`` on ``log`` (never raises, never recurses)."""
 
-    def __init__(self, bus: Bus, process: str, now_ns: Callable[[], int]) -> None:
+    def __init__(self, bus: Bus, kind: str, name: str, now_ns: Callable[[], int]) -> None:
         super().__init__()
-        self.process, self.now_ns = process, now_ns
+        self.process, self.now_ns = f"{kind}/{name}", now_ns
         self.bus = bus
-        self.publisher = bus.publisher(keys.LOG, messages.LogRecord)
+        self.publisher = bus.publisher(bus.keys.log(kind, name), messages.LogRecord)
         self.bucket = TokenBucket(BURST_LINES, LINES_PER_S)
         self.dropped = 0
         self._inside = threading.local()

@@ -80,8 +80,8 @@ class ProcessRuntime:
         self.keys = self.bus.keys
         self.counters = self.bus.counters
         self.clock: Clock = BusClock(self.bus) if args.sim_time else WallClock()
-        self._log_handler = BusLogHandler(self.bus, f"{self.kind}/{self.name}", self.clock.now_ns)
-        logging.getLogger().addHandler(self._log_handler)  # log lines also on the bus (key ``log``)
+        self._log_handler = BusLogHandler(self.bus, self.kind, self.name, self.clock.now_ns)
+        logging.getLogger().addHandler(self._log_handler)  # log lines also on the bus (``@log/...``)
         self.bus.serve(
             self.keys.service(self.kind, self.name, self.bus.instance, "status"), self._on_status
         )

@@ -1,4 +1,4 @@
-"""Process log lines on the bus (key ``log``): level, logger, process and text, stamped on the
+"""Process log lines on the bus (``@log/<kind>/<name>``, out of ``**``): level, logger, process and text, stamped on the
 process clock; a burst is capped and the next line says how many were not published."""
 
 from __future__ import annotations
@@ -9,7 +9,6 @@ import threading
 import pytest
 
 from retrace import messages
-from retrace.bus import keys
 from retrace.runtime.log_stream import BURST_LINES, BusLogHandler, TokenBucket
 from tests.conftest import wait_for
 
@@ -28,8 +27,8 @@ def test_log_lines_go_on_the_bus_and_a_flood_is_capped(bus):
         with lock:
             got.append(record)
 
-    bus.subscribe(keys.LOG, messages.LogRecord, on_record)
-    handler = BusLogHandler(bus, "planner/repeat", lambda: 42_000_000_000)
+    bus.subscribe(bus.keys.all_logs, messages.LogRecord, on_record, absolute=True)
+    handler = BusLogHandler(bus, "planner", "repeat", lambda: 42_000_000_000)
     logger = logging.getLogger("retrace.test_log_stream")
     logger.addHandler(handler)
     logger.propagate = False

@@ -96,4 +96,4 @@ def test_topic_list_names_types_and_publishing_processes(processes):
     image = rows["camera/image"]
     assert image["type"] == "retrace.Image" and image["publishers"] == ["camera/camera"]
     assert 5.0 < image["by_stamp"]["hz"] < 30.0
-    assert rows["log"]["publishers"] == ["camera/camera"]  # process logs are on the bus too
+    assert rows["@log/camera/camera"]["publishers"] == ["camera/camera"]  # process logs are on the bus too

@@ -38,7 +38,7 @@ def test_record_then_replay_matches_message_by_message(processes, bus, bus_env, 
     log = processes.log_of(processes.procs[0][0])
     assert "dropped 0" in log
     reader = RecordingReader(out)
-    recorded = list(reader.messages())
+    recorded = [m for m in reader.messages() if "/@log/" not in m.topic]  # data streams (log lines: @log/**)
     assert reader.problems == [] and reader.complete
     # Everything the traffic source published is in the file, with its seq and stamp.
     on_file = {(m.topic, m.sequence, m.publish_time_ns) for m in recorded}
@@ -59,9 +59,8 @@ def test_record_then_replay_matches_message_by_message(processes, bus, bus_env, 
         collector = Collector(sim_bus, sim_bus.keys.all_data)
         replay = processes.start("replay", str(out), "--robot", target)
         assert replay.wait(60) == 0, processes.log_of(replay)
-        assert wait_for(lambda: len([i for i in collector.snapshot() if not _replayer_log(i[1])]) >= len(recorded), 5)
-        # Everything but the replayer's own log lines (it is a process in that namespace too).
-        got = [item for item in collector.snapshot() if not _replayer_log(item[1])]
+        assert wait_for(lambda: collector.count() >= len(recorded), 5)
+        got = collector.snapshot()
         clock = [messages.decode(messages.Clock, p) for k, p, _ in collector.items if k.endswith("sim/clock")]
     prefix_live, prefix_sim = f"retrace/{bus_env['RETRACE_ROBOT']}/", f"retrace/{target}/"
     assert [k for k, _, _ in got] == [m.topic.replace(prefix_live, prefix_sim) for m in recorded]  # order
@@ -152,12 +151,3 @@ def test_disk_full_stops_with_a_clear_error_and_keeps_the_file(bus, bus_env, tmp
     assert part.exists() and part.stat().st_size <= limit
     report = recover(part, tmp_path / "recovered.mcap")
     assert report.messages > 0
-
-
-def _replayer_log(payload: bytes) -> bool:
-    """A log line the replayer process itself published (not one it replays)."""
-    try:
-        message = messages.decode_any(payload)
-    except messages.MessageError:
-        return False
-    return isinstance(message, messages.LogRecord) and message.process.startswith("replayer/")

@@ -53,10 +53,10 @@ def robot(prefix: str) -> list[tuple[str, messages.Message]]:
                 i + 1, t, "odom", 0.01, -0.002, i // 10, (0, 1, 2), (1, 0, -1), (0.5, 0.9, 0.4), 0.0,
                 x / 0.1, 0.0, 0.0, 0.0)))
     out.append((f"{prefix}/control/active", messages.ActiveController(1, SIM_T0_NS + 5_000_000, "", "smc", "asked")))
-    out.append((f"{prefix}/log", messages.LogRecord(1, SIM_T0_NS + 1_000_000, "", "INFO", "retrace.planner",
-                                                   "planner/repeat", "repeating route")))
-    out.append((f"{prefix}/log", messages.LogRecord(2, SIM_T0_NS + 900_000_000, "", "WARNING", "retrace.bus",
-                                                   "controller/smc", "rejected a message")))
+    out.append((f"{prefix}/@log/planner/repeat", messages.LogRecord(
+        1, SIM_T0_NS + 1_000_000, "", "INFO", "retrace.planner", "planner/repeat", "repeating route")))
+    out.append((f"{prefix}/@log/controller/smc", messages.LogRecord(
+        2, SIM_T0_NS + 900_000_000, "", "WARNING", "retrace.bus", "controller/smc", "rejected a message")))
     return sorted(out, key=lambda item: item[1].stamp_ns)
 
 

@@ -33,7 +33,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="retrace record", description=plain(__doc__),
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("keys", nargs="*", metavar="KEY",
-                        help="key expressions relative to retrace/<robot>/ (default: ** = everything)")
+                        help="key expressions relative to retrace/<robot>/ (default: everything, the processes' "
+                             "log lines on @log/** included)")
     parser.add_argument("-o", "--output", default=None, metavar="FILE.mcap",
                         help="output file (default: recordings/<robot>-<date>-<time>.mcap)")
     parser.add_argument("--chunk-mb", type=float, default=DEFAULT_CHUNK_BYTES / 2**20,
@@ -146,7 +147,7 @@ def main(argv: list[str] | None = None) -> int:
 
     thread = threading.Thread(target=write_loop, name="mcap-writer", daemon=True)
     thread.start()
-    keys = args.keys or ["**"]
+    keys = args.keys or ["**", runtime.keys.all_logs]  # the processes' log lines too
     for key in keys:
         runtime.bus.subscribe_raw(key if key.startswith("retrace/") else runtime.keys.data(key), on_sample)
     runtime.info.update({"output": str(output), "keys": " ".join(keys)})

@@ -107,6 +107,7 @@ def main(argv: list[str] | None = None) -> int:
         bridge.add(relative_key(key), message)
 
     runtime.bus.subscribe_raw(runtime.keys.all_data, on_sample)
+    runtime.bus.subscribe_raw(runtime.keys.all_logs, on_sample)
     runtime.info.update({"url": f"ws://{args.address}:{server.port}"})
     runtime.state = "serving"
     runtime.log.info("Foxglove: open a connection to ws://%s:%d (layout: examples/foxglove-layout.json)",
