@@ -46,8 +46,10 @@ class TokenBucket:
 class BusLogHandler(logging.Handler):
     """Publishes each log record as a ``LogRecord`` on ``log`` (never raises, never recurses)."""
 
-    def __init__(self, bus: Bus, kind: str, name: str, now_ns: Callable[[], int]) -> None:
+    def __init__(self, bus: Bus, kind: str, name: str, now_ns: Callable[[], int],
+                 monotonic: Callable[[], float] = time.monotonic) -> None:
         super().__init__()
+        self.monotonic = monotonic  # paces the burst cap (wall time)
         self.process, self.now_ns = f"{kind}/{name}", now_ns
         self.bus = bus
         self.publisher = bus.publisher(bus.keys.log(kind, name), messages.LogRecord)
@@ -62,7 +64,7 @@ class BusLogHandler(logging.Handler):
         self._inside.active = True
         try:
             with self._lock:
-                if not self.bucket.take(time.monotonic()):
+                if not self.bucket.take(self.monotonic()):
                     self.dropped += 1
                     self.bus.counters.add("log_dropped")
                     return

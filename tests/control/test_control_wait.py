@@ -36,14 +36,10 @@ def test_use_waits_for_a_controller_that_is_not_up_yet(processes, bus) -> None:
             if tool.poll() is None:
                 tool.kill()
                 tool.wait()
+        t0 = time.monotonic()  # and a controller that never comes: refused once the wait is over
+        ghost = subprocess.run([sys.executable, "-m", "retrace", "control", "use", "ghost", "--wait", "2"],
+                               env={**os.environ}, cwd=ROOT, capture_output=True, text=True, timeout=60)
+        assert ghost.returncode == 1 and "not alive" in ghost.stdout, ghost.stdout + ghost.stderr
+        assert 2.0 <= time.monotonic() - t0 < 30
     finally:
         rig.stop()
-
-
-def test_use_gives_up_after_the_wait(processes, bus) -> None:
-    processes.start("control-selector")
-    t0 = time.monotonic()
-    out = subprocess.run([sys.executable, "-m", "retrace", "control", "use", "ghost", "--wait", "3"],
-                         env={**os.environ}, cwd=ROOT, capture_output=True, text=True, timeout=60)
-    assert out.returncode == 1 and "not alive" in out.stdout + out.stderr, out.stdout + out.stderr
-    assert 3.0 <= time.monotonic() - t0 < 30

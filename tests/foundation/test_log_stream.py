@@ -28,7 +28,8 @@ def test_log_lines_go_on_the_bus_and_a_flood_is_capped(bus):
             got.append(record)
 
     bus.subscribe(bus.keys.all_logs, messages.LogRecord, on_record, absolute=True)
-    handler = BusLogHandler(bus, "planner", "repeat", lambda: 42_000_000_000)
+    wall = [0.0]
+    handler = BusLogHandler(bus, "planner", "repeat", lambda: 42_000_000_000, monotonic=lambda: wall[0])
     logger = logging.getLogger("retrace.test_log_stream")
     logger.addHandler(handler)
     logger.propagate = False
@@ -38,7 +39,7 @@ def test_log_lines_go_on_the_bus_and_a_flood_is_capped(bus):
         logger.warning("lost: %s", "images do not match")
         for i in range(3 * BURST_LINES):
             logger.info("line %d", i)
-        handler.bucket.tokens = 1.0  # as if a second had passed
+        wall[0] = 1.0 / 20.0  # one line's worth of wall time later
         logger.error("after the flood")
     finally:
         logger.removeHandler(handler)

@@ -63,37 +63,30 @@ def _publish_odometry(bus, stop: threading.Event) -> None:
 
 
 @pytest.mark.slow
-def test_topic_hz_reports_the_stamp_rate_and_the_arrival_rate(bus, bus_env):
+def test_topic_hz_and_list_report_rates_types_and_publishers(processes, bus):
+    processes.start("pong")  # a real process: its declared keys and its log lines
     stop = threading.Event()
     sender = threading.Thread(target=_publish_odometry, args=(bus, stop), daemon=True)
     sender.start()
     try:
-        out = subprocess.run([sys.executable, "-m", "retrace", "topic", "hz", "odom", "--duration", "3",
-                              "--interval", "1", "--json"], env={**os.environ}, cwd=ROOT, capture_output=True,
-                             text=True, timeout=60)
+        hz = subprocess.run([sys.executable, "-m", "retrace", "topic", "hz", "odom", "--duration", "3",
+                             "--interval", "1", "--json"], env={**os.environ}, cwd=ROOT, capture_output=True,
+                            text=True, timeout=60)
+        deadline = time.monotonic() + 40
+        rows: dict = {}
+        while time.monotonic() < deadline and not rows.get("@log/pong/pong", {}).get("publishers"):
+            listing = subprocess.run([sys.executable, "-m", "retrace", "topic", "list", "--json", "--duration", "1"],
+                                     env={**os.environ}, cwd=ROOT, capture_output=True, text=True, timeout=60)
+            assert listing.returncode == 0, listing.stderr
+            rows = {r["key"].split("/", 2)[2]: r for r in json.loads(listing.stdout)}
     finally:
         stop.set()
         sender.join(5)
-    assert out.returncode == 0, out.stderr
-    last = json.loads(out.stdout.splitlines()[-1])
+    assert hz.returncode == 0, hz.stderr
+    last = json.loads(hz.stdout.splitlines()[-1])
     assert last["key"].endswith("/odom") and last["type"] == "retrace.WheelOdometry"
     assert last["by_stamp"]["hz"] == pytest.approx(50.0, abs=1e-6)  # stamps: exact, whatever the scheduler
     assert 40.0 < last["by_arrival"]["hz"] < 110.0  # arrival: about 100 Hz (sleep granularity, load)
-
-
-@pytest.mark.slow
-def test_topic_list_names_types_and_publishing_processes(processes):
-    processes.start("camera", "--source", f"folder:{ROOT / 'tests/data/corridor/ref'}", "--loop", "--rate-hz", "20")
-    deadline = time.monotonic() + 40
-    rows: dict = {}
-    while time.monotonic() < deadline:
-        out = subprocess.run([sys.executable, "-m", "retrace", "topic", "list", "--json", "--duration", "1.5"],
-                             env={**os.environ}, cwd=ROOT, capture_output=True, text=True, timeout=60)
-        assert out.returncode == 0, out.stderr
-        rows = {r["key"].split("/", 2)[2]: r for r in json.loads(out.stdout)}
-        if rows.get("camera/image", {}).get("messages") and rows["camera/image"]["publishers"]:
-            break
-    image = rows["camera/image"]
-    assert image["type"] == "retrace.Image" and image["publishers"] == ["camera/camera"]
-    assert 5.0 < image["by_stamp"]["hz"] < 30.0
-    assert rows["@log/camera/camera"]["publishers"] == ["camera/camera"]  # process logs are on the bus too
+    assert rows["odom"]["type"] == "retrace.WheelOdometry" and rows["odom"]["by_stamp"]["hz"] == pytest.approx(50.0)
+    assert rows["@log/pong/pong"]["publishers"] == ["pong/pong"]  # process log lines, by their process
+    assert rows["diagnostics/pong"]["publishers"] == ["pong/pong"] and rows["diagnostics/pong"]["messages"] == 0

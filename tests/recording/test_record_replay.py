@@ -38,7 +38,8 @@ def test_record_then_replay_matches_message_by_message(processes, bus, bus_env, 
     log = processes.log_of(processes.procs[0][0])
     assert "dropped 0" in log
     reader = RecordingReader(out)
-    recorded = [m for m in reader.messages() if "/@log/" not in m.topic]  # data streams (log lines: @log/**)
+    everything = list(reader.messages())
+    recorded = [m for m in everything if "/@log/" not in m.topic]  # the data streams (log lines: @log/**)
     assert reader.problems == [] and reader.complete
     # Everything the traffic source published is in the file, with its seq and stamp.
     on_file = {(m.topic, m.sequence, m.publish_time_ns) for m in recorded}
@@ -76,7 +77,7 @@ def test_record_then_replay_matches_message_by_message(processes, bus, bus_env, 
     # The recorded clock went out, never backwards, inside the recorded span.
     stamps = [c.stamp_ns for c in clock]
     assert len(stamps) > 50 and stamps == sorted(stamps)
-    assert recorded[0].log_time_ns <= stamps[0] and stamps[-1] <= recorded[-1].log_time_ns
+    assert everything[0].log_time_ns <= stamps[0] and stamps[-1] <= everything[-1].log_time_ns
 
 
 def test_sigkill_then_recover_loses_at_most_one_second(processes, bus, bus_env, tmp_path):
