@@ -4,12 +4,11 @@ time since the start, the cross-track error against the teach run's path, lost a
 from __future__ import annotations
 
 import math
-import subprocess
-import sys
 
 import pytest
 
 from retrace import messages
+from retrace.cli.plot import main as plot_command
 from retrace.recording.plot import collect_series
 from retrace.recording.writer import RecordingWriter
 from tests.viewing.runs import SIM_T0_NS, START, WALL_T0_NS, make_route, write_run
@@ -59,11 +58,9 @@ def test_lost_and_turn_spans(tmp_path):
     assert series.lost_spans == [pytest.approx((5.0, 7.0))]
 
 
-def test_plot_command_finds_the_teach_beside_a_demo_repeat(tmp_path):
+def test_plot_command_finds_the_teach_beside_a_demo_repeat(tmp_path, capsys):
     route = make_route(tmp_path / "route")
     repeat = write_run(tmp_path / "repeat.mcap", route)
     write_teach(tmp_path / "teach.mcap")
-    out = subprocess.run([sys.executable, "-m", "retrace", "plot", str(repeat)], capture_output=True, text=True,
-                         timeout=120)
-    assert out.returncode == 0, out.stderr
-    assert "taught path from" in out.stdout and (tmp_path / "repeat.png").stat().st_size > 20_000
+    assert plot_command([str(repeat)]) == 0
+    assert "taught path from" in capsys.readouterr().out and (tmp_path / "repeat.png").stat().st_size > 20_000
