@@ -212,8 +212,17 @@ class Image(Message):
     height: int
     encoding: str
     data: bytes
+    # The camera's settings for the planner: horizontal field of view (0: not known) and the
+    # fractions of rows to drop at the top and bottom before comparing frames.
+    fov_deg: float = 0.0
+    crop_top: float = 0.0
+    crop_bottom: float = 0.0
 
     def check(self) -> None:
+        if not (0 <= self.crop_top < 1 and 0 <= self.crop_bottom < 1 and self.crop_top + self.crop_bottom < 1):
+            raise MessageError(f"image crop {self.crop_top}/{self.crop_bottom} leaves no rows")
+        if not 0 <= self.fov_deg < 360:
+            raise MessageError(f"image fov_deg {self.fov_deg} out of range")
         if self.encoding not in IMAGE_ENCODINGS:
             raise MessageError(f"image encoding {self.encoding!r} not one of {sorted(IMAGE_ENCODINGS)}")
         if not (0 < self.width <= 8192 and 0 < self.height <= 8192):
@@ -378,6 +387,13 @@ class Correction(Message):
     #: 0: taken in stamp order (once odometry ``window`` past the frame's stamp had come); else the
     #: frame arrived late and was taken right after the odometry stamped this
     late_after_odom_ns: int = 0
+    # Where the planner believes the robot is after this frame: its position along the route in
+    # keyframes (segment + fraction; -1: unknown, older recordings) and the taught route's frame
+    # in the odometry frame (the pose of the route's origin in ``odom``), for drawing the route.
+    belief_lambda: float = -1.0
+    route_x_m: float = 0.0
+    route_y_m: float = 0.0
+    route_yaw_rad: float = 0.0
 
     def check(self) -> None:
         if not self.handling.startswith(FRAME_HANDLINGS):
@@ -461,12 +477,30 @@ class ServiceReply(Message):
     values: dict[str, str] = dataclasses.field(default_factory=dict)
 
 
+LOG_LEVELS = ("DEBUG", "INFO", "WARNING", "ERROR", "CRITICAL")
+
+
+@dataclasses.dataclass(frozen=True)
+class LogRecord(Message):
+    """One line of a process's log, as it also went to the process's stderr: level, the logger
+    (``retrace.planner``), the process (``planner/repeat``) and the text. Stamped on the process clock."""
+
+    level: str
+    logger: str
+    process: str
+    text: str
+
+    def check(self) -> None:
+        if self.level not in LOG_LEVELS:
+            raise MessageError(f"log level {self.level!r} not one of {LOG_LEVELS}")
+
+
 #: Every message type by schema name, for recorders, echo and replay.
 MESSAGE_TYPES: dict[str, type[Message]] = {
     cls.SCHEMA: cls
     for cls in (
         Image, WheelOdometry, GroundTruth, Clock, Pace, VelocityCommand, ActiveController, RobotStatus,
-        Reference, Correction, PlannerState, PlannerSetup, Ping, Pong, ProcessStatus, ServiceReply,
+        Reference, Correction, PlannerState, PlannerSetup, Ping, Pong, ProcessStatus, ServiceReply, LogRecord,
     )
 }
 

@@ -1,7 +1,7 @@
 """A thin typed layer over a Zenoh session: publish/subscribe messages, latest-only frames,
 request/reply, liveliness. Nothing here knows about robots.
 
-Rules it enforces so that no process stalls (zenoh-mcap.md §0): every subscription is either a
+Rules it enforces so that no process stalls (docs/zenoh-mcap.md §0): every subscription is either a
 short callback or a ``RingChannel`` (never an unread FIFO); every declared object is kept on the
 ``Bus`` until it closes; every query is finalised; every decode failure is counted and logged
 instead of raised into Zenoh's threads.
@@ -129,6 +129,8 @@ class Bus:
         self.session = _open_session(self.config)
         self.instance = str(self.session.zid())[:8]
         self._keep: list[Any] = []  # declared Zenoh objects live as long as the bus (pitfall 10)
+        #: Keys this bus publishes and key expressions it subscribes to (shown by `retrace topic`).
+        self.declared: dict[str, set[str]] = {"publishes": set(), "subscribes": set()}
         self._reject_log_at: dict[str, float] = {}
         self._closed = False
 
@@ -150,6 +152,7 @@ class Bus:
                 key, encoding=encoding, congestion_control=self.congestion
             )
         self._keep.append(pub)
+        self.declared["publishes"].add(key)
         return Publisher(self, key, cls, pub)
 
     def subscribe(
@@ -190,6 +193,7 @@ class Bus:
 
         handler = zenoh.handlers.Callback(on_sample, indirect=False) if in_arrival_order else on_sample
         self._keep.append(self.session.declare_subscriber(key, handler))
+        self.declared["subscribes"].add(key)
 
     def subscribe_raw(self, key_expr: str, callback: Callable[[str, bytes, str], None]) -> None:
         """Untyped subscription for tools (echo, recorder): ``callback(key, payload, encoding)``."""
@@ -205,12 +209,14 @@ class Bus:
                 log.exception("callback for %s failed", sample.key_expr)
 
         self._keep.append(self.session.declare_subscriber(key_expr, on_sample))
+        self.declared["subscribes"].add(key_expr)
 
     def latest(self, stream: str, cls: type[M], *, absolute: bool = False) -> Latest[M]:
         """A latest-only subscription, for frames: read it with ``take()``."""
         key = stream if absolute else self.keys.data(stream)
         sub = self.session.declare_subscriber(key, zenoh.handlers.RingChannel(1))
         self._keep.append(sub)
+        self.declared["subscribes"].add(key)
         return Latest(self, key, cls, sub)
 
     def _decode(self, cls: type[M], sample: zenoh.Sample) -> M | None:

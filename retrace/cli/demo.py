@@ -12,12 +12,13 @@ import time
 from pathlib import Path
 
 from retrace.demo.pipeline import DemoOptions
+from retrace.runtime.help_text import plain
 from retrace.runtime.process import exit_on_sigterm
 
 
 def build_parser() -> argparse.ArgumentParser:
     """Options of ``retrace demo``."""
-    parser = argparse.ArgumentParser(prog="retrace demo", description=__doc__)
+    parser = argparse.ArgumentParser(prog="retrace demo", description=plain(__doc__))
     parser.add_argument("--terrain", choices=["indoor", "wet-grass"], default="indoor")
     parser.add_argument("--speed", type=float, default=0.35, help="commanded repeat speed, m/s (default 0.35)")
     parser.add_argument("--controller", choices=["smc", "baseline"], default="smc")
@@ -67,6 +68,7 @@ def main(argv: list[str] | None = None) -> int:
     route_dir = run_dir / "route"
     pace = "as fast as the pipeline keeps up" if args.rate == 0 else f"at most {args.rate}× real time"
     progress(f"run folder {run_dir}; teaching the {args.route} route on {args.terrain}, {pace}")
+    progress(f"to watch it from another terminal: env $(cat {run_dir}/bus.env) retrace view (or topic hz KEY, status)")
     taught = teach(opts, route_dir, progress)
     route = load_route(route_dir)
     progress(f"repeating with {args.controller} at {args.speed} m/s")

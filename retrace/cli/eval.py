@@ -15,12 +15,13 @@ from pathlib import Path
 
 from retrace.core.metrics.comparison import format_comparison
 from retrace.demo.sweep import COMPARE_B, cases_of, compare_cases, comparison_of, paper_cases, run_sweep, write_results
+from retrace.runtime.help_text import plain
 from retrace.runtime.process import exit_on_sigterm
 
 
 def build_parser() -> argparse.ArgumentParser:
     """Options of ``retrace eval``."""
-    parser = argparse.ArgumentParser(prog="retrace eval", description=__doc__)
+    parser = argparse.ArgumentParser(prog="retrace eval", description=plain(__doc__))
     parser.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3], help="seeds (default 1 2 3)")
     parser.add_argument("--rate", type=float, default=0.0,
                         help="the fastest the simulation may run, × real time (default 0: as fast as the "

@@ -3,7 +3,7 @@
 Defaults are the SMC paper's Table 1 (Nourizadeh, Milford & Fischer) for the image processing
 system of Dall'Osto et al.: 115 × 44 images, 9 × 9 patches, NCC search ±75 px, ρ̄ = 0.1,
 75° FOV, τ_s = 0.1 m, τ_θ = 5°, K_p = K_θ = 0.01, K_s = 3 (read as the search range SR,
-reference/visual-planner.md §9), 0.35 m/s. Overrides come from a TOML file (a ``[planner]``
+docs/visual-planner.md §9), 0.35 m/s. Overrides come from a TOML file (a ``[planner]``
 table or top-level keys) and from ``--set key=value`` on the command line, in that order.
 """
 
@@ -152,7 +152,30 @@ class PlannerConfig:
         return from_mapping(changes, self)
 
 
-IMAGE_KEYS = ("image_width_px", "image_height_px", "patch_size_px", "crop_top", "crop_bottom")
+IMAGE_KEYS = ("image_width_px", "image_height_px", "patch_size_px", "crop_top", "crop_bottom", "fov_deg")
+
+
+@dataclasses.dataclass(frozen=True)
+class CameraSettings:
+    """What a camera says about its frames: the band the planner should compare (fractions of the
+    rows dropped at the top and bottom, e.g. a fisheye's rim and ceiling) and its horizontal field
+    of view. ``retrace camera --crop-top/--crop-bottom/--fov-deg`` sends them with every frame,
+    teach stores them in the route and repeat uses the route's."""
+
+    fov_deg: float = 0.0  # 0: not known (the planner's fov_deg stands)
+    crop_top: float = 0.0
+    crop_bottom: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not (0 <= self.crop_top < 1 and 0 <= self.crop_bottom < 1 and self.crop_top + self.crop_bottom < 1):
+            raise ConfigError("camera crop fractions must be in [0, 1) and leave rows")
+        if not (math.isfinite(self.fov_deg) and 0 <= self.fov_deg < 360):
+            raise ConfigError("camera fov_deg must be in [0, 360) (0: not known)")
+
+    def applied_to(self, config: PlannerConfig) -> PlannerConfig:
+        """``config`` with this camera's crop, and its FOV where known."""
+        fov = {"fov_deg": self.fov_deg} if self.fov_deg > 0 else {}
+        return config.replace(crop_top=self.crop_top, crop_bottom=self.crop_bottom, **fov)
 
 
 def _coerce(name: str, tp: Any, value: Any) -> Any:

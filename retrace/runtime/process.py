@@ -22,6 +22,7 @@ from retrace.bus import keys as keymod
 from retrace.bus.config import BusConfig
 from retrace.bus.session import Bus
 from retrace.runtime.clock import BusClock, Clock, WallClock
+from retrace.runtime.log_stream import BusLogHandler
 
 DEFAULT_ROBOT = "jackal"
 
@@ -82,6 +83,8 @@ class ProcessRuntime:
         self.sim_time = bool(args.sim_time)
         self.clock: Clock = BusClock(self.bus) if self.sim_time else WallClock()
         self._close_hooks: list[Callable[[], None]] = []
+        self._log_handler = BusLogHandler(self.bus, self.kind, self.name, self.clock.now_ns)
+        logging.getLogger().addHandler(self._log_handler)  # log lines also on the bus (``@log/...``)
         self.bus.serve(
             self.keys.service(self.kind, self.name, self.bus.instance, "status"), self._on_status
         )
@@ -113,7 +116,7 @@ class ProcessRuntime:
             seq=0, stamp_ns=time.time_ns(), frame_id="", kind=self.kind, name=self.name,
             instance=self.bus.instance, pid=os.getpid(), host=socket.gethostname(),
             started_ns=self.started_ns, state=self.state, counters=self.counters.snapshot(),
-            info=dict(self.info),
+            info={**self.info, **{k: " ".join(sorted(v)) for k, v in self.bus.declared.items()}},
         )
 
     def now_ns(self) -> int:
@@ -142,8 +145,9 @@ class ProcessRuntime:
             except Exception as exc:  # a hook must not keep the session open
                 self.log.warning("on close: %s", exc)
         self._close_hooks.clear()
-        self.bus.close()
         self.log.info("stopped")
+        logging.getLogger().removeHandler(self._log_handler)
+        self.bus.close()
 
 
 def exit_on_sigterm() -> None:

@@ -3,7 +3,7 @@
 Selection is request/reply on ``@srv/control/select`` (``name=NAME``; ``none`` stops; no
 parameter: read the active one and the live ones); a controller without a liveliness token, or
 one alive but not publishing, is refused with the reason. One lock covers the active name and
-forwarding, so a switch is atomic at the single consumer (zenoh-mcap.md §7.3).
+forwarding, so a switch is atomic at the single consumer (docs/zenoh-mcap.md §7.3).
 
 Safety chain (§7.4): when the active controller's token disappears (killed), the mux switches to
 the first live, publishing ``--fallback``, or to none with an explicit zero on ``cmd_vel`` at
@@ -33,6 +33,7 @@ from retrace.bus import keys
 from retrace.bus.keys import parse_liveliness
 from retrace.core.freshness import stamp_problem
 from retrace.processes.controller.requests import request_params
+from retrace.runtime.help_text import plain
 from retrace.runtime.inputs import Inputs, QueuePolicy
 from retrace.runtime.pace import PaceReporter
 from retrace.runtime.process import ProcessRuntime, add_process_arguments
@@ -46,7 +47,7 @@ MAX_CANDIDATES = 32
 
 def build_parser() -> argparse.ArgumentParser:
     """Command-line options of the control selector."""
-    parser = argparse.ArgumentParser(prog="retrace control-selector", description=__doc__)
+    parser = argparse.ArgumentParser(prog="retrace control-selector", description=plain(__doc__))
     parser.add_argument("--fallback", action="append", default=[], metavar="NAME",
                         help="standby controller to fail over to, in order of preference (repeatable)")
     parser.add_argument("--initial", default="", metavar="NAME",

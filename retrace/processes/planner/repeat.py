@@ -30,10 +30,11 @@ from retrace.core.freshness import StampJumps
 from retrace.core.localisation import CorrectionResult, ReferenceSample, RepeatLocaliser
 from retrace.core.localisation.input_order import Frame, InputOrder, Odometry
 from retrace.core.planner_config import ConfigError, add_config_arguments, config_from_args
-from retrace.processes.planner.frames import FrameError, decode_frame
+from retrace.processes.planner.frames import FrameError, camera_settings, decode_frame, says_anything
 from retrace.processes.planner.setup import setup_message
 from retrace.route.bank import normalise_frame, prepare_route
 from retrace.route.format import RouteError, load_route
+from retrace.runtime.help_text import plain
 from retrace.runtime.inputs import Inputs, fifo
 from retrace.runtime.pace import PaceReporter
 from retrace.runtime.process import ProcessRuntime, add_process_arguments
@@ -50,7 +51,7 @@ SETUP_PERIOD_S = 2.0
 
 def build_parser() -> argparse.ArgumentParser:
     """Options of ``retrace repeat``."""
-    parser = argparse.ArgumentParser(prog="retrace repeat", description=__doc__,
+    parser = argparse.ArgumentParser(prog="retrace repeat", description=plain(__doc__),
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("route", help="route folder made by `retrace teach`")
     parser.add_argument("--loop", action="store_true", help="start again at keyframe 0 at the end")
@@ -64,10 +65,13 @@ def _reference_message(seq: int, stamp_ns: int, s: ReferenceSample) -> messages.
                               s.ax_mps2, s.alpha_radps2, s.route_index, s.progress, s.stop)
 
 
-def _correction_message(seq: int, c: CorrectionResult, late_after_odom_ns: int) -> messages.Correction:
+def _correction_message(seq: int, c: CorrectionResult, late_after_odom_ns: int,
+                        route: tuple[float, float, float]) -> messages.Correction:
     return messages.Correction(seq, c.stamp_ns, "odom", c.heading_correction_rad, c.along_path_correction_m,
                                c.matched_keyframe, c.keyframe_indices, c.offsets_px, c.correlations,
-                               c.lateral_correction_m, "judged", late_after_odom_ns)
+                               c.lateral_correction_m, handling="judged", late_after_odom_ns=late_after_odom_ns,
+                               belief_lambda=c.progress, route_x_m=route[0], route_y_m=route[1],
+                               route_yaw_rad=route[2])
 
 
 def _no_correction(seq: int, stamp_ns: int, handling: str, late_after_odom_ns: int) -> messages.Correction:
@@ -162,7 +166,8 @@ class RepeatPlanner:
             self.publish_correction(_no_correction(self.corr_pub.next_seq(), frame.stamp_ns, f"ignored: {why}", late))
         else:
             counters.add("frames_judged")
-            self.publish_correction(_correction_message(self.corr_pub.next_seq(), result, late))
+            self.publish_correction(_correction_message(self.corr_pub.next_seq(), result, late,
+                                                        self.localiser.transform))
             self.runtime.info["matched_keyframe"] = str(result.matched_keyframe)
             if self.config.offset_filter:  # how sure the planner is of the robot's place across the path
                 cov = self.localiser.offset_covariance
@@ -172,6 +177,12 @@ class RepeatPlanner:
 
     def judge(self, image: messages.Image) -> tuple[CorrectionResult | None, str]:
         """The localiser's verdict on one frame, or why it could not give one."""
+        camera, config = camera_settings(image), self.config
+        differs = says_anything(camera) and camera.applied_to(config) != config
+        if differs and not self.runtime.counters["camera_differs"]:
+            self.runtime.counters.add("camera_differs")  # the route's crop and FOV are used, as taught
+            self.log.warning("the camera's settings %s differ from the route's (crop %.2f/%.2f, fov %.1f°)", camera,
+                             config.crop_top, config.crop_bottom, config.fov_deg)
         size = self.route.camera_size
         if (image.width, image.height) != size:
             self.runtime.counters.add("image_rejected")
