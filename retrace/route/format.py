@@ -146,9 +146,10 @@ class Route:
 
     @property
     def digest(self) -> str:
-        """SHA-256 of what the planner uses: the image settings and every keyframe (pose, stamp,
-        size and image checksum), so two folders with the same route give the same digest."""
-        h = hashlib.sha256(json.dumps(self.config.image_keys(), sort_keys=True).encode())
+        """SHA-256 of the route as taught: its manifest file (name, creation time, the settings it was
+        taught with) and every keyframe (pose, stamp, size and image checksum). Two copies of a
+        route give the same digest, whatever version of retrace reads them."""
+        h = hashlib.sha256((self.path / MANIFEST).read_bytes())
         for k in self.keyframes:
             h.update(f"{k.index} {k.stamp_ns} {k.x_m!r} {k.y_m!r} {k.yaw_rad!r} {k.width} {k.height} "
                      f"{k.crc32}\n".encode())

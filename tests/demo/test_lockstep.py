@@ -33,6 +33,7 @@ def references(result: PhaseResult) -> dict[int, tuple]:
     return out
 
 
+@pytest.mark.timeout(900)  # a teach and three repeats of the short route: about 2.5 minutes on 2 idle cores
 def test_a_repeat_does_not_depend_on_the_rate_the_load_or_a_flood(tmp_path: Path) -> None:
     route = tmp_path / "route"
     teach(DemoOptions(route="short", seed=3, run_dir=tmp_path / "teach"), route, lambda _: None)
@@ -75,7 +76,7 @@ def test_a_repeat_does_not_depend_on_the_rate_the_load_or_a_flood(tmp_path: Path
     for name, run in runs.items():
         health = run.health
         assert health.lockstep and health.lockstep_timeouts == 0, (name, health)
-        assert health.watchdog_trips == 0 and health.stale_commands_refused == 0, (name, health)
+        assert health.watchdog_trips == 0 and health.stale_commands_refused == 0, (name, health)  # flood: fresh stamps
         assert health.frames_skipped == 0 and health.frames_dropped == 0 and health.frames_late == 0, (name, health)
         assert health.frames_taken >= health.frames_published - 2, (name, health)
     flooded = runs["flooded"].health

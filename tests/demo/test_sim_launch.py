@@ -18,6 +18,7 @@ from retrace.bus import Bus, keys
 from retrace.bus.config import BusConfig
 from retrace.cli.main import COMMANDS
 from retrace.launch.launch_file import load_launch_file
+from retrace.runtime.robot_clock import RobotClock
 from tests.conftest import ROOT, free_port, wait_for
 from tests.viewing.test_view_websocket import watch
 
@@ -49,8 +50,10 @@ def test_sim_toml_brings_up_a_robot_to_drive(processes, tmp_path):
         assert wait_for(lambda: len(odometry) > 10, 90), "no odometry from the simulated robot"
         start = odometry[-1]
         pub = bus.publisher(keys.CMD_VEL, messages.VelocityCommand, command=True)
+        robot_clock = RobotClock(bus)  # as teleop does: commands carry the robot's (sim) clock
+        assert wait_for(lambda: robot_clock.now_ns() < 10**15, 10)  # odometry heard: not the wall clock
         for i in range(60):  # 3 s of teleop at 0.3 m/s
-            pub.put(messages.VelocityCommand(i + 1, time.time_ns(), "base_link", 0.3, 0.0, "teleop"))
+            pub.put(messages.VelocityCommand(i + 1, robot_clock.now_ns(), "base_link", 0.3, 0.0, "teleop"))
             time.sleep(0.05)
         moved = math.hypot(odometry[-1].x_m - start.x_m, odometry[-1].y_m - start.y_m)
         assert moved > 0.3, f"the robot moved {moved:.2f} m"

@@ -3,7 +3,9 @@ camera, control selector and a recorder run on the "robot"; planner and SMC on t
 over Zenoh TCP. The link is cut mid-repeat: the robot stops within 0.25 s. When it comes back
 nothing moves the robot — no stale command, and no controller the selector lost is re-selected
 by itself — until the operator says `retrace control use smc` (on the laptop); the repeat then
-completes."""
+completes. Two CPU-bound processes compete for the machine throughout: a stale command cannot
+reach the driver by construction (commands carry the robot's clock; selector and driver refuse
+any older than 0.2 s), not by luck."""
 
 from __future__ import annotations
 
@@ -23,6 +25,7 @@ from retrace.bus import keys
 from retrace.demo.pipeline import DemoOptions, teach
 from retrace.recording.reader import RecordingReader
 from tests.conftest import ROOT, stop_processes
+from tests.support.load import cpu_hogs
 from tests.support.netns import netns_available, two_hosts
 
 pytestmark = [pytest.mark.slow, pytest.mark.skipif(not netns_available(), reason="needs root and ip netns")]
@@ -101,6 +104,13 @@ class Echo:
             self.proc.wait()
 
 
+def _status(hosts, env: dict[str, str]) -> list[dict]:
+    """`retrace status --json` from the laptop: every process of the split, with counters and info."""
+    status = subprocess.run([*hosts.prefix("laptop"), sys.executable, "-m", "retrace", "status", "--robot", ROBOT,
+                             "--json"], env=env, capture_output=True, text=True, timeout=60, cwd=ROOT)
+    return json.loads(status.stdout or "[]")
+
+
 def _wait(predicate, timeout_s: float, what: str) -> None:
     end = time.time() + timeout_s
     while not predicate():
@@ -115,11 +125,11 @@ def test_split_repeat_cut_and_restore(tmp_path: Path) -> None:
     recording = tmp_path / "robot.mcap"
     env = {**os.environ, "RETRACE_RENDEZVOUS": "tcp/127.0.0.1:7450", "PYTHONUNBUFFERED": "1",
            "RETRACE_LOG_LEVEL": "INFO"}
-    with two_hosts() as hosts:
+    with two_hosts() as hosts, cpu_hogs(2):
         launch = tmp_path / "split.toml"
         launch.write_text(LAUNCH.format(robot=ROBOT, robot_ip=hosts.robot_ip, recording=recording,
                                         pty=tmp_path / "jackal.pty", route=route))
-        ups, echo = [], None
+        ups, echo, driver_info = [], None, {}
         try:
             for host in ("robot", "laptop"):
                 log = (tmp_path / f"up-{host}.log").open("wb")
@@ -128,11 +138,7 @@ def test_split_repeat_cut_and_restore(tmp_path: Path) -> None:
                                             stderr=subprocess.STDOUT))
             # tools join the host's rendezvous, which the launcher holds once it is up
             def launchers_up() -> bool:
-                status = subprocess.run([*hosts.prefix("laptop"), sys.executable, "-m", "retrace", "status",
-                                         "--robot", ROBOT, "--json"], env=env, capture_output=True, text=True,
-                                        timeout=60, cwd=ROOT)
-                rows = json.loads(status.stdout or "[]")
-                return {r["name"] for r in rows if r["kind"] == "launcher"} == {"robot", "laptop"}
+                return {r["name"] for r in _status(hosts, env) if r["kind"] == "launcher"} == {"robot", "laptop"}
 
             _wait(launchers_up, 60, "both launchers")
             echo = Echo(hosts.prefix("laptop"), "planner/reference", env)
@@ -160,6 +166,7 @@ def test_split_repeat_cut_and_restore(tmp_path: Path) -> None:
             _wait(lambda: echo.last("progress") is not None and echo.last("progress") > 0.99
                   and echo.last("stop"), 120, "the repeat to finish after the link came back")
             time.sleep(1.0)
+            driver_info = next((r["info"] for r in _status(hosts, env) if r["kind"] == "jackal_driver"), {})
         finally:
             if echo is not None:
                 echo.stop()
@@ -186,13 +193,8 @@ def test_split_repeat_cut_and_restore(tmp_path: Path) -> None:
     # with the link back but no new selection, only stops reach the driver and the robot rests
     assert all(c.vx_mps == 0 and c.omega_radps == 0 for t, c in commands if t_restore <= t < t_resume)
     assert max(abs(g.vx_mps) for t, g in truth if t_restore < t < t_resume) < 0.02
-    # after the operator's selection, every forwarded command is fresh (stamped within 0.3 s of the robot's clock)
-    latest_truth_stamp = 0
-    events = sorted([(t, "g", g) for t, g in truth] + [(t, "c", c) for t, c in commands], key=lambda e: e[0])
-    for t, kind, message in events:
-        if kind == "g":
-            latest_truth_stamp = message.stamp_ns
-        elif t > t_restore and message.source == "smc":
-            assert latest_truth_stamp - message.stamp_ns < 0.3e9, "a stale command was forwarded"
+    # a stale command cannot reach the wheels: the driver acted on none older than 0.2 s by the robot's
+    # clock (the selector refuses them too, but a starved selector may put one on the wire late)
+    assert driver_info and float(driver_info.get("oldest_accepted_command_ms", "inf")) <= 200.0, driver_info
     # and the repeat went on to the end of the route
     assert any(c.source == "smc" and c.vx_mps > 0.1 for t, c in commands if t > t_resume)

@@ -1,5 +1,5 @@
-"""An independent ROS 2 side for the tests, written from rmw_zenoh's design document (docs/design.md
-of ros2/rmw_zenoh, jazzy branch: "Topic and Service name mapping to Zenoh key expressions",
+"""An independent ROS 2 side for the tests, written from rmw_zenoh's design document (the design note in the
+folder of ros2/rmw_zenoh, jazzy branch: "Topic and Service name mapping to Zenoh key expressions",
 "Graph Cache", "Publishers") with rosbags' own CDR on a raw zenoh-python session. It uses
 nothing of ``retrace.ros2`` or ``retrace.bus``: keys are formatted from the document, hashes are
 the values ROS 2 Jazzy ships, attachments are packed byte by byte, tokens are split by hand.

@@ -9,7 +9,7 @@ import zenoh.ext
 from retrace.ros2 import attachment, liveliness, names, types
 from tests.ros2 import peer
 
-# The design document's examples (rmw_zenoh docs/design.md, jazzy), character for character.
+# The examples of rmw_zenoh's design document (jazzy branch), character for character.
 STRING_HASH = "RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18"
 DOC_CHATTER_KEY = "0/chatter/std_msgs::msg::dds_::String_/" + STRING_HASH
 DOC_ROBOT1_KEY = "0/robot1/chatter/std_msgs::msg::dds_::String_/" + STRING_HASH

@@ -13,6 +13,7 @@ import time
 
 from retrace import messages
 from retrace.bus import Bus, keys
+from retrace.runtime.robot_clock import RobotClock
 
 
 def main() -> int:
@@ -25,6 +26,7 @@ def main() -> int:
     sent = 0
     with Bus(os.environ["RETRACE_ROBOT"]) as bus:
         pub = bus.publisher(args.key, messages.VelocityCommand)
+        robot_clock = RobotClock(bus)  # stamped on the robot's clock: fresh, so only its key tells it apart
         clock = bus.publisher(keys.SIM_CLOCK, messages.Clock)
         time.sleep(1.0)  # meet the others
         if args.absurd_clock:
@@ -33,7 +35,7 @@ def main() -> int:
         start = next_t = time.monotonic()
         while time.monotonic() - start < args.seconds:
             for _ in range(10):  # a burst of ten, then catch up with the rate
-                pub.put(messages.VelocityCommand(pub.next_seq(), time.time_ns(), "", 2.0, 3.0, "flood"))
+                pub.put(messages.VelocityCommand(pub.next_seq(), robot_clock.now_ns(), "", 2.0, 3.0, "flood"))
                 sent += 1
             next_t += 10 * period
             delay = next_t - time.monotonic()

@@ -51,7 +51,7 @@ def robot(prefix: str) -> list[tuple[str, messages.Message]]:
             out.append((f"{prefix}/camera/image", messages.Image(i + 1, t, "camera", 8, 4, "mono8", bytes(range(32)))))
             out.append((f"{prefix}/planner/correction", messages.Correction(
                 i + 1, t, "odom", 0.01, -0.002, i // 10, (0, 1, 2), (1, 0, -1), (0.5, 0.9, 0.4), 0.0,
-                x / 0.1, 0.0, 0.0, 0.0)))
+                belief_lambda=x / 0.1)))
     out.append((f"{prefix}/control/active", messages.ActiveController(1, SIM_T0_NS + 5_000_000, "", "smc", "asked")))
     out.append((f"{prefix}/@log/planner/repeat", messages.LogRecord(
         1, SIM_T0_NS + 1_000_000, "", "INFO", "retrace.planner", "planner/repeat", "repeating route")))

@@ -197,10 +197,11 @@ ODOM_KEPT = 100
 
 def _run_on_references(runtime: ProcessRuntime, controller: Controller,
                        publish: Callable[[int, Command], None], period_s: float) -> None:
-    """A command for each reference with the odometry of its stamp, stamped with it; once
-    references have come and stop, one every FALLBACK_PERIODS periods of the process clock
-    (zero once the inputs are stale). Before the first reference it says nothing: a selector
-    cannot pick a controller that has never answered the planner."""
+    """A command for each reference with the odometry of its stamp, stamped with it; while no
+    reference comes, one every FALLBACK_PERIODS periods of the process clock (zero once the inputs
+    are stale), so that a selector sees the controller alive before the planner runs. (A lockstep
+    simulator holds just before its first step's time while it waits for everyone, so these are
+    stamped before any odometry and answer none.)"""
     inputs = Inputs(runtime.bus)
     odom_in = inputs.add(keys.ODOM, messages.WheelOdometry, fifo(ODOM_KEPT))
     ref_in = inputs.add(keys.PLANNER_REFERENCE, messages.Reference, fifo(ODOM_KEPT))
@@ -208,7 +209,7 @@ def _run_on_references(runtime: ProcessRuntime, controller: Controller,
     odometry: collections.OrderedDict[int, messages.WheelOdometry] = collections.OrderedDict()
     waiting: collections.deque[messages.Reference] = collections.deque(maxlen=ODOM_KEPT)
     period_ns = round(period_s * 1e9)
-    last_command_ns: int | None = None
+    last_command_ns = runtime.now_ns()
     while not runtime.stop_event.is_set():
         inputs.wait(period_s)
         for odom in odom_in.take_all():
@@ -229,8 +230,7 @@ def _run_on_references(runtime: ProcessRuntime, controller: Controller,
             publish(ref.stamp_ns, controller.tick(runtime.now_ns(), odom, ref))
             last_command_ns = runtime.now_ns()
         now_ns = runtime.now_ns()
-        if last_command_ns is not None and now_ns - last_command_ns >= FALLBACK_PERIODS * period_ns:
-            # references stopped: judge what there is
+        if now_ns - last_command_ns >= FALLBACK_PERIODS * period_ns:  # no reference: judge what there is
             runtime.counters.add("fallback_commands")
             publish(now_ns, controller.tick(now_ns))
             last_command_ns = now_ns

@@ -150,6 +150,7 @@ class JackalDriver:
         self._next_wifi_s = 0.0
         self._was_synced = False
         self._latched = False  # the odometer was latched for the current session
+        self._oldest_accepted_ms = -math.inf
         self.odom_pub = runtime.bus.publisher(keys.ODOM, messages.WheelOdometry)
         self.status_pub = runtime.bus.publisher(keys.STATUS, messages.RobotStatus)
         runtime.bus.subscribe(keys.CMD_VEL, messages.VelocityCommand, self.on_command)
@@ -165,7 +166,8 @@ class JackalDriver:
     # ---------------------------------------------------------------- commands (Zenoh thread)
     def on_command(self, command: messages.VelocityCommand) -> None:
         wall = time.monotonic()
-        problem = stamp_problem(command.stamp_ns, self.runtime.now_ns(), self.max_age_ns, self.max_ahead_ns)
+        now_ns = self.runtime.now_ns()
+        problem = stamp_problem(command.stamp_ns, now_ns, self.max_age_ns, self.max_ahead_ns)
         if problem is not None:
             counter, why = problem
             self.counters.add(f"{counter}_commands_refused")
@@ -178,6 +180,10 @@ class JackalDriver:
                 self._fresh = command
         if reason is None:
             self.counters.add("accepted_commands")
+            age_ms = (now_ns - command.stamp_ns) / 1e6
+            if age_ms > self._oldest_accepted_ms:  # the stalest command it acted on, by the robot's clock
+                self._oldest_accepted_ms = age_ms
+                self.runtime.info["oldest_accepted_command_ms"] = f"{age_ms:.1f}"
             if self.sim_time:
                 with contextlib.suppress(OSError):
                     os.write(self._wake_w, b"c")

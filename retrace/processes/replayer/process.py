@@ -52,6 +52,8 @@ from retrace.runtime.help_text import plain
 from retrace.runtime.process import ProcessRuntime, add_process_arguments
 
 DEFAULT_OUTPUTS = (keymod.PLANNER_REFERENCE, keymod.PLANNER_CORRECTION)
+#: What --check replays unless -k says otherwise: the planner's inputs.
+CHECK_INPUTS = (keymod.ODOM, keymod.CAMERA_IMAGE)
 #: --check: frames whose outputs may still be outstanding when the next frame goes out (the
 #: planner queues 16 frames; a few in flight keep it busy without waiting on each round trip).
 LOCKSTEP_WINDOW = 4
@@ -128,7 +130,9 @@ class Replayer:
         rate = args.rate if args.rate is not None else (0.0 if args.check else 1.0)
         self.outputs = tuple(args.outputs) or DEFAULT_OUTPUTS
         self.options = ReplayOptions(
-            rate=rate, start_s=args.start, end_s=args.end, include=tuple(args.keys),
+            rate=rate, start_s=args.start, end_s=args.end,
+            # --check replays the planner's inputs only (and sim/clock comes from the replayer)
+            include=tuple(args.keys) or (CHECK_INPUTS if args.check else ()),
             exclude=tuple(args.exclude) + ((*self.outputs, "planner/**") if args.check else ()),
             target_robot=None if args.keep_namespace else runtime.keys.robot,
         )
