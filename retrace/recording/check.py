@@ -5,7 +5,9 @@ input it answers) and the order among equal stamps; each pair is compared field 
 except ``seq`` (a restarted process numbers its messages afresh). The recomputed outputs' ``seq``
 does tell transport loss from a different result: a gap in it is an output the planner published
 that never arrived (references go out with congestion control DROP), so that many "missing" are
-lost on the way, not missing from the planner. Pure: payloads in, report out.
+lost on the way, not missing from the planner; likewise a gap in the *recorded* outputs' seq is
+one the live planner published that the recorder never got, so that many "extra" are outputs the
+recording lost. Pure: payloads in, report out.
 """
 
 from __future__ import annotations
@@ -67,6 +69,7 @@ class CheckReport:
     compared: dict[str, int]
     differences: tuple[Difference, ...]
     lost: dict[str, int] = dataclasses.field(default_factory=dict)  # gaps in the recomputed seq
+    unrecorded: dict[str, int] = dataclasses.field(default_factory=dict)  # gaps in the recorded seq
 
     def _count(self, key: str, kind: str) -> int:
         return sum(1 for d in self.differences if d.key == key and d.kind == kind)
@@ -75,15 +78,18 @@ class CheckReport:
     def ok(self) -> bool:
         """Nothing differs, nothing extra or undecodable, and every missing output was lost on
         the way (no more missing than gaps in the recomputed outputs' sequence numbers)."""
-        if any(d.kind != "missing" for d in self.differences):
+        if any(d.kind not in ("missing", "extra") for d in self.differences):
             return False
-        return all(self._count(key, "missing") <= self.lost.get(key, 0) for key in {d.key for d in self.differences})
+        return all(self._count(key, "missing") <= self.lost.get(key, 0)
+                   and self._count(key, "extra") <= self.unrecorded.get(key, 0)
+                   for key in {d.key for d in self.differences})
 
     @property
     def first_difference(self) -> Difference | None:
         """The earliest (by stamp) output that is not as recorded, other than one lost on the way."""
-        wrong = [d for d in self.differences if d.kind != "missing" or self._count(d.key, "missing") > self.lost.get(
-            d.key, 0)]
+        wrong = [d for d in self.differences if d.kind not in ("missing", "extra")
+                 or (d.kind == "missing" and self._count(d.key, "missing") > self.lost.get(d.key, 0))
+                 or (d.kind == "extra" and self._count(d.key, "extra") > self.unrecorded.get(d.key, 0))]
         return min(wrong, key=lambda d: d.stamp_ns) if wrong else None
 
     @property
@@ -101,7 +107,7 @@ class CheckReport:
             counts = by_key.get(key, {})
             lines.append(f"check {key}: {self.compared.get(key, 0)} compared, {counts.get('differs', 0)} differ, "
                          f"{counts.get('missing', 0)} missing ({self.lost.get(key, 0)} lost on the way), "
-                         f"{counts.get('extra', 0)} extra, "
+                         f"{counts.get('extra', 0)} extra ({self.unrecorded.get(key, 0)} the recording lost), "
                          f"{counts.get('undecodable', 0)} undecodable")
         first = self.first_difference
         if first is not None:
@@ -156,11 +162,11 @@ def compare_outputs(
     diffs: list[Difference] = []
     compared: dict[str, int] = {}
     lost: dict[str, int] = {}
+    unrecorded: dict[str, int] = {}
     for key in sorted(set(expected) | set(actual)):
         want = _decoded(expected.get(key, []), key, diffs)
         got = _decoded(actual.get(key, []), key, diffs)
-        seqs = {m.seq for m in got}
-        lost[key] = max(seqs) - min(seqs) + 1 - len(seqs) if seqs else 0
+        lost[key], unrecorded[key] = _gaps(got), _gaps(want)
         got_by_stamp: dict[int, list[messages.Message]] = defaultdict(list)
         for m in got:
             got_by_stamp[m.stamp_ns].append(m)
@@ -178,4 +184,10 @@ def compare_outputs(
         for stamp, rest in sorted(got_by_stamp.items()):
             diffs.extend(Difference(key, stamp, "extra") for _ in rest)
         compared[key] = n
-    return CheckReport(compared, tuple(diffs), lost)
+    return CheckReport(compared, tuple(diffs), lost, unrecorded)
+
+
+def _gaps(outputs: list[messages.Message]) -> int:
+    """Outputs missing from a run of sequence numbers (published, never received)."""
+    seqs = {m.seq for m in outputs}
+    return max(seqs) - min(seqs) + 1 - len(seqs) if seqs else 0

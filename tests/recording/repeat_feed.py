@@ -39,6 +39,9 @@ def main() -> int:
     parser.add_argument("--spacing-m", type=float, default=0.1)
     parser.add_argument("--frame-hz", type=float, default=12.5)
     parser.add_argument("--frame-offset-s", type=float, default=0.01, help="frame phase after odometry")
+    parser.add_argument("--late-every", type=int, default=0,
+                        help="every Nth frame is stamped 0.3 s before it is sent (later than the planner's "
+                             "reorder window: it is taken late); 0: none")
     args = parser.parse_args()
     frames = load_frames("query")
     with Bus(os.environ["RETRACE_ROBOT"]) as bus:
@@ -49,6 +52,7 @@ def main() -> int:
         time.sleep(0.5)
         t0 = time.monotonic()
         next_odom, next_frame = 0.0, args.frame_offset_s
+        image_count = 0
         while (now := time.monotonic() - t0) < args.seconds:
             x = args.speed_mps * now
             if now >= next_odom:
@@ -59,7 +63,11 @@ def main() -> int:
                 next_frame += 1 / args.frame_hz
                 grey = frames[min(round(x / args.spacing_m), len(frames) - 1)]
                 h, w = grey.shape
-                image.put(messages.Image(image.next_seq(), time.time_ns(), "camera", w, h, "mono8", grey.tobytes()))
+                stamp = time.time_ns()
+                if args.late_every and image_count % args.late_every == args.late_every - 1:
+                    stamp -= 300_000_000
+                image_count += 1
+                image.put(messages.Image(image.next_seq(), stamp, "camera", w, h, "mono8", grey.tobytes()))
             time.sleep(0.002)
         time.sleep(0.3)
     return 0

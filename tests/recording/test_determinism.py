@@ -14,6 +14,7 @@ import time
 
 import pytest
 
+from retrace import messages
 from retrace.core.planner_config import PlannerConfig
 from retrace.recording.reader import RecordingReader
 from retrace.route.format import RouteWriter
@@ -36,11 +37,12 @@ def teach_route(path, spacing_m=0.1, skip=0):
 
 def check_counts(log: str) -> dict[str, int]:
     """Totals of the ``check KEY: N compared, N differ, …`` lines of ``replay --check``."""
-    totals = dict.fromkeys(("compared", "differ", "missing", "extra", "undecodable", "lost"), 0)
+    totals = dict.fromkeys(("compared", "differ", "missing", "extra", "undecodable", "lost", "unrecorded"), 0)
     for line in log.splitlines():
         if line.startswith("check planner/"):
             for value, name in re.findall(r"(\d+) (compared|differ|missing|extra|undecodable|lost)", line):
                 totals[name] += int(value)
+            totals["unrecorded"] += sum(int(v) for v in re.findall(r"(\d+) the recording lost", line))
     return totals
 
 
@@ -53,9 +55,9 @@ def test_replay_into_planner_recomputes_the_recorded_outputs(processes, bus, bus
     planner = processes.start("repeat", str(route), "--name", "live")
     assert wait_for(lambda: process_state(bus, "recorder") == "recording", 20), processes.log_of(recorder)
     assert wait_for(lambda: process_state(bus, "planner") not in (None, "starting"), 30), processes.log_of(planner)
-    with cpu_hogs(2):
-        subprocess.run([sys.executable, FEED, "--seconds", "3"], env={**os.environ, **bus_env}, check=True,
-                       timeout=60)
+    with cpu_hogs(2):  # every 4th frame is late (stamped 0.3 s before it is sent): taken late, recorded so
+        subprocess.run([sys.executable, FEED, "--seconds", "3", "--late-every", "4"], env={**os.environ, **bus_env},
+                       check=True, timeout=60)
     planner.send_signal(signal.SIGTERM)
     assert planner.wait(20) == 0, processes.log_of(planner)
     recorder.send_signal(signal.SIGINT)
@@ -68,18 +70,23 @@ def test_replay_into_planner_recomputes_the_recorded_outputs(processes, bus, bus
     # wall clock (a command stream): most, not all, reach the recorder
     assert len(odometry) >= 20 and len(refs) >= 0.5 * len(odometry) and corrections, processes.log_of(planner)
     assert any(m.topic.endswith("planner/setup") for m in recorded)
+    late = [c for c in (messages.decode(messages.Correction, m.data) for m in corrections) if c.late_after_odom_ns]
+    assert late, "the late frames were not taken late"
 
     replay = processes.start("replay", str(out), "--check")
     rc = replay.wait(120)
     log = processes.log_of(replay)
     assert "checking a planner started on" in log, log
     counts = check_counts(log)
-    assert counts["differ"] == 0 and counts["extra"] == 0 and counts["undecodable"] == 0, log
+    # outputs the live planner published but the recorder never got (DROP on the wall clock) come back
+    # as "extra": no more of them than gaps in the recorded sequence numbers
+    assert counts["differ"] == 0 and counts["undecodable"] == 0 and counts["extra"] <= counts["unrecorded"], log
     # the live planner's references go out DROP on the wall clock: a few may not have reached the
     # recorder; the replayed planner (sim time) loses nothing, so every recorded one is compared
     assert counts["missing"] == 0, log
     assert counts["compared"] == len(refs) + len(corrections), log
     assert "check: identical" in log and rc == 0, log
+    assert f"took {len(late)} frames late" in log, log
 
     # The regression tool catches a changed planner: a route shifted by one keyframe.
     shifted = teach_route(tmp_path / "shifted", skip=1)

@@ -349,14 +349,13 @@ class Replayer:
                     self.cond.wait(0.02)
 
     def wait_output(self, key: str, stamp_ns: int) -> None:
-        """Until the recomputed output of ``key`` stamped ``stamp_ns`` is back (or it is clearly
-        not coming: --check-timeout, or the planner quiet for a while)."""
+        """Until the replayed planner's output of ``key`` stamped ``stamp_ns`` is back (it loses
+        nothing under sim time, even where the recording lost the live one), or it is clearly not
+        coming: --check-timeout, or the planner quiet for a while."""
         want = (key, stamp_ns)
-        if self.expected_by_stamp.get(want, 0) == 0:
-            return
         end = time.monotonic() + self.args.check_timeout
         with self.cond:
-            while self.received_by_stamp[want] < self.expected_by_stamp[want]:
+            while self.received_by_stamp[want] < max(1, self.expected_by_stamp.get(want, 0)):
                 now = time.monotonic()
                 quiet_s = now - max(self.last_output_s, self.last_sent_s)
                 if now >= end or quiet_s > 4 * LOCKSTEP_QUIET_S or self.runtime.stop_event.is_set():
@@ -516,8 +515,8 @@ def main(argv: list[str] | None = None) -> int:
         if not report.ok:
             print(f"check: {len(report.differences)} differences", file=sys.stderr)
         elif report.differences:
-            print(f"check: identical where received; {len(report.differences)} outputs were lost on the way "
-                  "(gaps in their sequence numbers), rerun to compare those", file=sys.stderr)
+            print(f"check: identical where compared; {len(report.differences)} outputs were lost on the way or "
+                  "never recorded (gaps in their sequence numbers)", file=sys.stderr)
         else:
             print("check: identical", file=sys.stderr)
         return 0 if report.ok else 1
