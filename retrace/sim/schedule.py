@@ -13,7 +13,7 @@ from retrace.sim.robot import STEP_S
 
 SIM_EPOCH_NS = 1_000_000_000
 STEP_NS = round(STEP_S * 1e9)  # 5 ms, 200 Hz
-CLOCK_EVERY_STEPS = 2  # sim/clock every 10 ms
+CLOCK_EVERY_STEPS = 4  # sim/clock every 20 ms (and at every lockstep hold)
 GROUND_TRUTH_EVERY_STEPS = 4  # sim/ground_truth every 20 ms (50 Hz)
 ODOM_EVERY_STEPS = 4  # --direct odometry, 50 Hz
 GROUND_TRUTH_PERIOD_NS = GROUND_TRUTH_EVERY_STEPS * STEP_NS
