@@ -138,19 +138,14 @@ class Bus:
     def publisher(
         self, stream: str, cls: type[M], *, command: bool = False, absolute: bool = False
     ) -> Publisher[M]:
-        """A typed publisher on ``stream``. ``command=True``: real-time priority, express. Congestion
-        control DROP, or BLOCK on a lossless bus."""
+        """A typed publisher on ``stream``, express (sent at once, not batched: at retrace's rates a
+        batch costs a timer and a thread wake-up per message, about 3× the CPU of sending it).
+        ``command=True``: real-time priority. Congestion control DROP, or BLOCK on a lossless bus."""
         key = stream if absolute else self.keys.data(stream)
         encoding = zenoh.Encoding("application/msgpack").with_schema(cls.schema_name())
-        if command:
-            pub = self.session.declare_publisher(
-                key, encoding=encoding, congestion_control=self.congestion,
-                priority=zenoh.Priority.REAL_TIME, express=True,
-            )
-        else:
-            pub = self.session.declare_publisher(
-                key, encoding=encoding, congestion_control=self.congestion
-            )
+        priority = zenoh.Priority.REAL_TIME if command else zenoh.Priority.DATA
+        pub = self.session.declare_publisher(key, encoding=encoding, congestion_control=self.congestion,
+                                             priority=priority, express=True)
         self._keep.append(pub)
         self.declared["publishes"].add(key)
         return Publisher(self, key, cls, pub)
