@@ -8,13 +8,14 @@ import logging
 import os
 
 from retrace.bus.session import Bus
+from retrace.runtime.arguments import namespace
 from retrace.runtime.process import DEFAULT_ROBOT, bus_config_from_args
 
 
 def add_client_arguments(parser: argparse.ArgumentParser) -> None:
     """Namespace and Zenoh endpoint options shared by every tool."""
     group = parser.add_argument_group("bus")
-    group.add_argument("--robot", default=os.environ.get("RETRACE_ROBOT", DEFAULT_ROBOT),
+    group.add_argument("--robot", default=os.environ.get("RETRACE_ROBOT", DEFAULT_ROBOT), type=namespace,
                        help="robot namespace (env RETRACE_ROBOT)")
     group.add_argument("--connect", action="append", default=[], metavar="ENDPOINT",
                        help="Zenoh endpoint to connect to (repeatable)")

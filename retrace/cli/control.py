@@ -15,14 +15,15 @@ from retrace.bus.keys import parse_liveliness
 from retrace.bus.session import Bus
 from retrace.cli.client import add_client_arguments, open_client_bus
 from retrace.processes.controller.requests import pack_params
+from retrace.runtime.arguments import ArgumentParser, positive_float
 
 
 def build_parser() -> argparse.ArgumentParser:
     """Options of ``retrace control``."""
-    parser = argparse.ArgumentParser(prog="retrace control", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = ArgumentParser(prog="retrace control", description=__doc__,
+                            formatter_class=argparse.RawDescriptionHelpFormatter)
     add_client_arguments(parser)
-    parser.add_argument("--timeout-s", type=float, default=2.0, help="reply timeout (default 2 s)")
+    parser.add_argument("--timeout-s", type=positive_float, default=2.0, help="reply timeout (default 2 s)")
     sub = parser.add_subparsers(dest="action", required=True)
     use = sub.add_parser("use", help="make NAME the active controller (none: stop)")
     use.add_argument("controller", metavar="NAME")

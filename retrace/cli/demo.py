@@ -11,41 +11,73 @@ import sys
 import time
 from pathlib import Path
 
-from retrace.demo.pipeline import DemoOptions
-from retrace.runtime.process import exit_on_sigterm
+from retrace.demo.pipeline import DemoError, DemoOptions
+from retrace.jackal.kinematics import MAX_SPEED_MPS
+from retrace.runtime import interrupts
+from retrace.runtime.arguments import (
+    ArgumentParser,
+    finite_float,
+    float_up_to,
+    non_negative_float,
+    output_folder,
+    output_path,
+    positive_float,
+)
+
+
+def route_plan(text: str) -> str:
+    """``type=`` of --route: builtin, short, or a route plan file that reads as a valid plan."""
+    from retrace.processes.scripted_teacher.process import plan_from_name
+
+    try:
+        plan_from_name(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return text
+
+
+def run_folder(text: str) -> Path:
+    """``type=`` of --run-dir: a new or empty folder (a run never overwrites another)."""
+    path = output_folder(text)
+    if path.is_dir() and any(path.iterdir()):
+        raise argparse.ArgumentTypeError(f"{text} already holds files (give a new or empty folder)")
+    return path
 
 
 def build_parser() -> argparse.ArgumentParser:
     """Options of ``retrace demo``."""
-    parser = argparse.ArgumentParser(prog="retrace demo", description=__doc__)
+    parser = ArgumentParser(prog="retrace demo", description=__doc__)
     parser.add_argument("--terrain", choices=["indoor", "wet-grass"], default="indoor")
-    parser.add_argument("--speed", type=float, default=0.35, help="commanded repeat speed, m/s (default 0.35)")
+    parser.add_argument("--speed", type=float_up_to(MAX_SPEED_MPS, "m/s"), default=0.35,
+                        help=f"commanded repeat speed, m/s, up to the Jackal's {MAX_SPEED_MPS:g} (default 0.35)")
     parser.add_argument("--controller", choices=["smc", "baseline"], default="smc")
-    parser.add_argument("--rate", type=float, default=2.0,
+    parser.add_argument("--rate", type=non_negative_float, default=2.0,
                         help="simulation speed as a multiple of real time (default 2; the simulated camera "
                              "keeps its 10 Hz of sim time up to about 4 on 2 cores)")
     parser.add_argument("--seed", type=int, default=1, help="seed of slip, noise and appearance (default 1)")
-    parser.add_argument("--route", default="builtin", help="builtin (40 m), short (6 m), or a route plan TOML")
-    parser.add_argument("--start-offset-m", type=float, default=0.0, help="lateral start offset of the repeat")
-    parser.add_argument("--start-offset-deg", type=float, default=0.0, help="heading start offset of the repeat")
-    parser.add_argument("--camera-rate-hz", type=float, default=10.0,
+    parser.add_argument("--route", default="builtin", type=route_plan,
+                        help="builtin (40 m), short (6 m), or a route plan TOML")
+    parser.add_argument("--start-offset-m", type=finite_float, default=0.0, help="lateral start offset of the repeat")
+    parser.add_argument("--start-offset-deg", type=finite_float, default=0.0, help="heading start offset of the repeat")
+    parser.add_argument("--camera-rate-hz", type=positive_float, default=10.0,
                         help="camera frames per second of sim time (default 10; K_p, K_θ act per frame)")
-    parser.add_argument("--camera-latency-ms", type=float, default=0.0,
+    parser.add_argument("--camera-latency-ms", type=non_negative_float, default=0.0,
                         help="the simulated camera's capture-to-publish delay, ms (default 0)")
     parser.add_argument("--paper-planner", action="store_true",
                         help="repeat with Table 1's planner exactly (K_θ = 0.01, raw image offsets, no gate)")
-    parser.add_argument("--run-dir", default=None, help="where to write (default runs/demo-<time>)")
-    parser.add_argument("--json", default=None, metavar="PATH", help="write every figure of the table as JSON")
+    parser.add_argument("--run-dir", default=None, type=run_folder, help="where to write (default runs/demo-<time>)")
+    parser.add_argument("--json", default=None, metavar="PATH", type=output_path,
+                        help="write every figure of the table as JSON")
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Teach, repeat, evaluate; exit 0 if the repeat succeeded."""
+    """Teach, repeat, evaluate; exit 0 if the repeat succeeded, 1 if it failed or could not run."""
     args = build_parser().parse_args(argv)
-    exit_on_sigterm()
+    interrupts.install()
     from retrace.demo.evaluation import evaluate_demo, write_json
     from retrace.demo.pipeline import repeat, teach
-    from retrace.route.format import load_route
+    from retrace.route.format import RouteError, load_route
 
     run_dir = Path(args.run_dir or f"runs/demo-{time.strftime('%Y%m%d-%H%M%S')}")
     run_dir.mkdir(parents=True, exist_ok=True)
@@ -61,10 +93,15 @@ def main(argv: list[str] | None = None) -> int:
 
     route_dir = run_dir / "route"
     progress(f"run folder {run_dir}; teaching the {args.route} route on {args.terrain} at {args.rate}× real time")
-    teach(opts, route_dir, progress)
-    route = load_route(route_dir)
-    progress(f"repeating with {args.controller} at {args.speed} m/s")
-    _, finished = repeat(opts, route_dir, progress)
+    try:
+        teach(opts, route_dir, progress)
+        route = load_route(route_dir)
+        progress(f"repeating with {args.controller} at {args.speed} m/s")
+        _, finished = repeat(opts, route_dir, progress)
+    except (DemoError, RouteError) as exc:
+        log = f" (log: {exc.log})" if getattr(exc, "log", None) else ""
+        print(f"retrace demo: {exc}{log}", file=sys.stderr)
+        return 1
     if not finished:
         progress("the planner did not report the end of the route")
     label = f"{args.controller} {args.terrain} {args.speed} m/s"

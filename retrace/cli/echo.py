@@ -13,12 +13,13 @@ import time
 
 from retrace import messages
 from retrace.cli.client import add_client_arguments, open_client_bus
+from retrace.runtime.arguments import ArgumentParser
 
 
 def build_parser() -> argparse.ArgumentParser:
     """Options of ``retrace echo``."""
-    parser = argparse.ArgumentParser(prog="retrace echo", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = ArgumentParser(prog="retrace echo", description=__doc__,
+                            formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("key", help="key expression, relative to retrace/<robot>/ (e.g. odom, cmd_vel/*)")
     add_client_arguments(parser)
     parser.add_argument("-n", "--count", type=int, default=0, help="exit after N messages")

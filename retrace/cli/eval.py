@@ -13,26 +13,31 @@ import sys
 import time
 from pathlib import Path
 
+from retrace.cli.demo import route_plan
 from retrace.core.metrics.comparison import format_comparison
 from retrace.demo.sweep import COMPARE_B, cases_of, compare_cases, comparison_of, paper_cases, run_sweep, write_results
-from retrace.runtime.process import exit_on_sigterm
+from retrace.jackal.kinematics import MAX_SPEED_MPS
+from retrace.runtime import interrupts
+from retrace.runtime.arguments import ArgumentParser, float_up_to, non_negative_float, output_folder, output_path
 
 
 def build_parser() -> argparse.ArgumentParser:
     """Options of ``retrace eval``."""
-    parser = argparse.ArgumentParser(prog="retrace eval", description=__doc__)
+    parser = ArgumentParser(prog="retrace eval", description=__doc__)
     parser.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3], help="seeds (default 1 2 3)")
-    parser.add_argument("--rate", type=float, default=2.0, help="simulation speed × real time (default 2)")
-    parser.add_argument("--route", default="builtin", help="builtin, short, or a route plan TOML")
+    parser.add_argument("--rate", type=non_negative_float, default=2.0, help="simulation speed × real time (default 2)")
+    parser.add_argument("--route", default="builtin", type=route_plan, help="builtin, short, or a route plan TOML")
     parser.add_argument("--no-sensitivity", action="store_true", help="skip the sensitivity analysis")
-    parser.add_argument("--out", default=None, help="output folder (default runs/eval-<time>)")
-    parser.add_argument("--json", default=None, metavar="PATH", help="JSON path (default OUT/eval.json)")
+    parser.add_argument("--out", default=None, type=output_folder, help="output folder (default runs/eval-<time>)")
+    parser.add_argument("--json", default=None, metavar="PATH", type=output_path,
+                        help="JSON path (default OUT/eval.json)")
     compare = parser.add_argument_group("A/B of a planner change (instead of the paper's sweep)")
     compare.add_argument("--compare", default=None, metavar="ARGS",
                          help="planner arguments of B, e.g. '--set heading_gain=0.05'; A is the defaults")
     compare.add_argument("--controller", default="smc", choices=("smc", "baseline"), help="default smc")
     compare.add_argument("--terrain", default="indoor", choices=("indoor", "wet-grass"), help="default indoor")
-    compare.add_argument("--speed", type=float, default=0.35, help="commanded speed, m/s (default 0.35)")
+    compare.add_argument("--speed", type=float_up_to(MAX_SPEED_MPS, "m/s"), default=0.35,
+                         help="commanded speed, m/s (default 0.35)")
     parser.add_argument("--reevaluate", default=None, metavar="OUT",
                         help="run nothing: evaluate the recordings of the sweep in OUT again (after a "
                              "metrics change); rewrites OUT/eval.json and OUT/eval.png")
@@ -42,7 +47,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     """Run the sweep and print its table."""
     args = build_parser().parse_args(argv)
-    exit_on_sigterm()
+    interrupts.install()
     out = Path(args.reevaluate or args.out or f"runs/eval-{time.strftime('%Y%m%d-%H%M%S')}")
     t0 = time.monotonic()
 

@@ -8,11 +8,12 @@ import sys
 from pathlib import Path
 
 from retrace.recording.reader import NotMcapError
+from retrace.runtime.arguments import ArgumentParser
 
 
 def build_parser() -> argparse.ArgumentParser:
     """Options of ``retrace export``."""
-    parser = argparse.ArgumentParser(prog="retrace export", description=__doc__)
+    parser = ArgumentParser(prog="retrace export", description=__doc__)
     parser.add_argument("file", help="recording (MCAP, msgpack messages)")
     parser.add_argument("--foxglove", action="store_true", required=True,
                         help="export in Foxglove schemas (the only format for now)")

@@ -7,6 +7,8 @@ when their command runs, so ``retrace status`` starts fast whatever else is inst
 from __future__ import annotations
 
 import importlib
+import os
+import signal
 import sys
 
 #: command → (module, one-line help). Add a line here to add a command.
@@ -65,6 +67,13 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     module = importlib.import_module(COMMANDS[command][0])
     try:
-        return int(module.main(argv[1:]) or 0)
+        code = int(module.main(argv[1:]) or 0)
+        sys.stdout.flush()  # a closed pipe shows here, not in the interpreter's exit
+        return code
     except KeyboardInterrupt:
         return 130
+    except BrokenPipeError:
+        # the reader of stdout went away (`retrace control list | head`): stop quietly, as a
+        # process killed by SIGPIPE would, and keep the interpreter from flushing into it again
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 128 + signal.SIGPIPE

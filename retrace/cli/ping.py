@@ -14,11 +14,12 @@ from retrace import messages
 from retrace.bus import keys
 from retrace.cli.client import add_client_arguments, open_client_bus
 from retrace.core.statistics import percentile
+from retrace.runtime.arguments import ArgumentParser
 
 
 def build_parser() -> argparse.ArgumentParser:
     """Options of ``retrace ping``."""
-    parser = argparse.ArgumentParser(prog="retrace ping", description=__doc__)
+    parser = ArgumentParser(prog="retrace ping", description=__doc__)
     add_client_arguments(parser)
     parser.add_argument("-n", "--count", type=int, default=1000, help="pings to send (default 1000)")
     parser.add_argument("--interval", type=float, default=0.002, help="seconds between pings")

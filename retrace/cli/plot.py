@@ -8,11 +8,12 @@ import sys
 from pathlib import Path
 
 from retrace.recording.reader import NotMcapError
+from retrace.runtime.arguments import ArgumentParser
 
 
 def build_parser() -> argparse.ArgumentParser:
     """Options of ``retrace plot``."""
-    parser = argparse.ArgumentParser(prog="retrace plot", description=__doc__)
+    parser = ArgumentParser(prog="retrace plot", description=__doc__)
     parser.add_argument("file", help="recording (MCAP)")
     parser.add_argument("-o", "--output", default=None, help="figure file (default: NAME.png; .pdf/.svg work)")
     return parser

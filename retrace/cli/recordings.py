@@ -16,14 +16,15 @@ from retrace.recording.reader import NotMcapError
 from retrace.recording.recover import recover
 from retrace.recording.summary import summarize
 from retrace.recording.writer import PART_SUFFIX
+from retrace.runtime.arguments import ArgumentParser
 
 DEFAULT_DIRECTORY = Path("recordings")
 
 
 def build_parser() -> argparse.ArgumentParser:
     """Options of ``retrace recordings``."""
-    parser = argparse.ArgumentParser(prog="retrace recordings", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = ArgumentParser(prog="retrace recordings", description=__doc__,
+                            formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = parser.add_subparsers(dest="action", required=True)
     p_list = sub.add_parser("list", help="list recordings in a directory (default recordings/)")
     p_list.add_argument("directory", nargs="?", default=str(DEFAULT_DIRECTORY))

@@ -10,29 +10,33 @@ import sys
 
 from retrace import messages
 from retrace.cli.client import add_client_arguments, open_client_bus
+from retrace.runtime.arguments import ArgumentParser, non_negative_float, positive_float, positive_int
 
 
 def build_parser() -> argparse.ArgumentParser:
     """Options of ``retrace replay-control``."""
-    parser = argparse.ArgumentParser(prog="retrace replay-control", description=__doc__)
+    parser = ArgumentParser(prog="retrace replay-control", description=__doc__)
     parser.add_argument("command", choices=["pause", "resume", "step", "rate", "status"])
     parser.add_argument("value", nargs="?", default=None, help="steps for step (default 1), rate for rate")
-    parser.add_argument("--timeout", type=float, default=2.0, help="seconds to wait for the replayer")
+    parser.add_argument("--timeout", type=positive_float, default=2.0, help="seconds to wait for the replayer")
     add_client_arguments(parser)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     """Send one command; print the replayer's state. Exit 1 if no replayer answered."""
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args = parser.parse_args(argv)
     params = {"cmd": args.command}
-    if args.command == "step":
-        params["n"] = args.value or "1"
-    elif args.command == "rate":
-        if args.value is None:
-            print("retrace replay-control: rate needs a value (0 = as fast as possible)", file=sys.stderr)
-            return 2
-        params["rate"] = args.value
+    try:
+        if args.command == "step":
+            params["n"] = str(positive_int(args.value or "1"))
+        elif args.command == "rate":
+            if args.value is None:
+                parser.error("rate needs a value (0 = as fast as possible)")
+            params["rate"] = repr(non_negative_float(args.value))
+    except argparse.ArgumentTypeError as exc:
+        parser.error(f"argument value: {exc}")
     request = ";".join(f"{k}={v}" for k, v in params.items()).encode()
     with open_client_bus(args) as bus:
         key = bus.keys.singleton_service("replay", "control")

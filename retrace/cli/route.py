@@ -8,15 +8,16 @@ import sys
 
 from retrace.route.format import RouteError, load_route
 from retrace.route.info import draw, format_summary, summarise
+from retrace.runtime.arguments import ArgumentParser, output_path
 
 
 def build_parser() -> argparse.ArgumentParser:
     """Options of ``retrace route``."""
-    parser = argparse.ArgumentParser(prog="retrace route", description=__doc__)
+    parser = ArgumentParser(prog="retrace route", description=__doc__)
     sub = parser.add_subparsers(dest="action", required=True)
     info = sub.add_parser("info", help="summarise a route (and draw it as a PNG)")
     info.add_argument("route", help="route folder")
-    info.add_argument("--png", default=None, metavar="OUT", help="write a drawing of the route here")
+    info.add_argument("--png", default=None, metavar="OUT", type=output_path, help="write a drawing of the route here")
     info.add_argument("--json", action="store_true", help="print the summary as JSON")
     return parser
 
@@ -33,6 +34,10 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     summary = summarise(route)
     if args.png:
-        summary["drawing"] = str(draw(route, args.png))
+        try:
+            summary["drawing"] = str(draw(route, args.png))
+        except OSError as exc:
+            print(f"retrace route: cannot write {args.png}: {exc.strerror or exc}", file=sys.stderr)
+            return 1
     print(json.dumps(summary, indent=2) if args.json else format_summary(summary))
     return 0

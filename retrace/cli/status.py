@@ -10,16 +10,17 @@ from retrace import messages
 from retrace.bus.keys import parse_liveliness
 from retrace.bus.session import Bus
 from retrace.cli.client import add_client_arguments, open_client_bus
+from retrace.runtime.arguments import ArgumentParser, non_negative_float
 
 
 def build_parser() -> argparse.ArgumentParser:
     """Options of ``retrace status``."""
-    parser = argparse.ArgumentParser(prog="retrace status", description=__doc__)
+    parser = ArgumentParser(prog="retrace status", description=__doc__)
     add_client_arguments(parser)
     parser.add_argument("--json", action="store_true", help="print one JSON document instead of a table")
-    parser.add_argument("--watch", type=float, default=0.0, metavar="SECONDS",
+    parser.add_argument("--watch", type=non_negative_float, default=0.0, metavar="SECONDS",
                         help="refresh every SECONDS until Ctrl-C")
-    parser.add_argument("--wait", type=float, default=0.3, metavar="SECONDS",
+    parser.add_argument("--wait", type=non_negative_float, default=0.3, metavar="SECONDS",
                         help="time to join the network before asking (default 0.3 s)")
     return parser
 

@@ -18,6 +18,7 @@ import tty
 
 from retrace import messages
 from retrace.cli.client import add_client_arguments, open_client_bus
+from retrace.runtime.arguments import ArgumentParser
 
 RATE_HZ = 20.0
 
@@ -52,8 +53,8 @@ def apply_key(cmd: TeleopCommand, key: str, speed_step_mps: float, turn_step_rad
 
 def build_parser() -> argparse.ArgumentParser:
     """Options of ``retrace teleop``."""
-    parser = argparse.ArgumentParser(prog="retrace teleop", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = ArgumentParser(prog="retrace teleop", description=__doc__,
+                            formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--stream", default="cmd_vel", help="stream to publish on (default cmd_vel)")
     parser.add_argument("--speed-step", type=float, default=0.05, help="m/s per w/s press")
     parser.add_argument("--turn-step", type=float, default=0.1, help="rad/s per a/d press")

@@ -13,20 +13,28 @@ import tempfile
 import time
 from pathlib import Path
 
+import zenoh
+
+from retrace.bus.config import build_zenoh_config
 from retrace.launch.launch_file import LaunchFileError, load_launch_file
-from retrace.launch.security import credentials_of, write_child_config
+from retrace.launch.security import credentials_of, exposure, write_child_config
 from retrace.launch.supervisor import Supervisor, free_loopback_port
-from retrace.runtime.process import ProcessRuntime, add_process_arguments
+from retrace.runtime.arguments import ArgumentParser
+from retrace.runtime.process import ProcessRuntime, add_process_arguments, bus_config_from_args
 
 
 def build_parser() -> argparse.ArgumentParser:
     """Options of ``retrace up``."""
-    parser = argparse.ArgumentParser(prog="retrace up", description=__doc__)
+    parser = ArgumentParser(prog="retrace up", description=__doc__)
     parser.add_argument("file", help="launch file (TOML)")
     parser.add_argument("--host", default=None,
                         help="which host's processes to start (default: this machine's hostname, "
                              "or the only host of the file)")
     parser.add_argument("--dry-run", action="store_true", help="print what would start, start nothing")
+    parser.add_argument("--insecure", action="store_true",
+                        help="listen beyond loopback although no peer has to log in (no user/password, no "
+                             "mutual TLS): anyone on the network may then drive the robot. Without it, "
+                             "`up` refuses such a listener (see docs/real-jackal.md, section 6)")
     add_process_arguments(parser)
     return parser
 
@@ -60,14 +68,25 @@ def main(argv: list[str] | None = None) -> int:
     args.listen = [*args.listen, *spec.listen, f"tcp/127.0.0.1:{port}"]
     args.connect = [*args.connect, *spec.connect]
     args.zenoh_config = args.zenoh_config or spec.zenoh_config
+    try:
+        problem = exposure(build_zenoh_config(bus_config_from_args(args)))
+        credentials = credentials_of(args.zenoh_config) if args.zenoh_config else None
+    except (OSError, zenoh.ZError) as exc:
+        print(f"retrace up: {exc}", file=sys.stderr)
+        return 1
+    if problem and not args.insecure:
+        print(f"retrace up: refusing to start: {problem}; use `retrace secure init` (docs/real-jackal.md), "
+              "or pass --insecure on a network you trust", file=sys.stderr)
+        return 1
     child_env: dict[str, str] = {}
     private_dir = tempfile.TemporaryDirectory(prefix="retrace-up-")
-    credentials = credentials_of(args.zenoh_config) if args.zenoh_config else None
     if credentials:
         # An authenticated launcher refuses unauthenticated links, its own children's included:
         # they get the credentials in a private file, never on the command line.
         child_env["RETRACE_ZENOH_CONFIG"] = str(write_child_config(Path(private_dir.name), credentials))
     runtime = ProcessRuntime("launcher", args)
+    if problem:
+        runtime.log.warning("--insecure: %s", problem)
     supervisor = Supervisor(launch, host, f"tcp/127.0.0.1:{port}", child_env)
     runtime.info["host"] = host
     supervisor.start()
@@ -80,7 +99,7 @@ def main(argv: list[str] | None = None) -> int:
             runtime.info.update(supervisor.summary())
     finally:
         runtime.log.info("stopping %d processes", len(supervisor.children))
-        supervisor.stop()
+        supervisor.stop(hurry=runtime.hurry)
         runtime.close()
         private_dir.cleanup()
     return 0

@@ -200,8 +200,10 @@ def load_toml(path: str | Path, base: PlannerConfig | None = None) -> PlannerCon
     """Parameters from a TOML file: a ``[planner]`` table, or top-level keys."""
     try:
         data = tomllib.loads(Path(path).read_text())
-    except (OSError, tomllib.TOMLDecodeError) as exc:
-        raise ConfigError(f"cannot read planner config {path}: {exc}") from None
+    except OSError as exc:
+        raise ConfigError(f"cannot read planner config {path}: {exc.strerror or exc}") from None
+    except (UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
+        raise ConfigError(f"planner config {path} is not TOML: {exc}") from None
     table = data.get("planner", data)
     if not isinstance(table, dict):
         raise ConfigError(f"{path}: [planner] must be a table")

@@ -9,7 +9,6 @@ the chosen one is made active with ``control use``. All run on the simulator's c
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import math
 import os
@@ -27,7 +26,8 @@ from retrace import messages
 from retrace.bus import keys
 from retrace.bus.config import BusConfig
 from retrace.bus.session import Bus
-from retrace.launch.supervisor import die_with_parent
+from retrace.launch.supervisor import die_with_parent, kill, wait_exit
+from retrace.runtime import interrupts
 
 
 @dataclasses.dataclass(frozen=True)
@@ -52,6 +52,14 @@ class DemoOptions:
     record_images: bool = True
 
 
+class DemoError(RuntimeError):
+    """A phase that cannot go on: a one-line reason, and the log of the child to blame (if one is)."""
+
+    def __init__(self, reason: str, log: Path | None = None) -> None:
+        super().__init__(reason)
+        self.log = log
+
+
 def _free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
@@ -68,11 +76,22 @@ class Phase:
 
     def start(self, label: str, *args: str) -> subprocess.Popen[bytes]:
         """Start ``retrace ARGS`` with its output in ``logs/<phase>-<label>.log``."""
-        log = (self.run_dir / "logs" / f"{self.name}-{label}.log").open("wb")
-        proc = subprocess.Popen([sys.executable, "-m", "retrace", *args, "--sim-time"], env=self.env,
-                                stdout=log, stderr=subprocess.STDOUT, preexec_fn=die_with_parent)
-        self.children.append((label, proc, log))
+        log = self.log_path(label).open("wb")
+        with interrupts.deferred():  # a signal here must not leave a child nobody stops
+            proc = subprocess.Popen([sys.executable, "-m", "retrace", *args, "--sim-time"], env=self.env,
+                                    stdout=log, stderr=subprocess.STDOUT, preexec_fn=die_with_parent)
+            self.children.append((label, proc, log))
         return proc
+
+    def log_path(self, label: str) -> Path:
+        """Where the child ``label`` writes its output."""
+        return self.run_dir / "logs" / f"{self.name}-{label}.log"
+
+    def exited_early(self, what: str, label: str) -> DemoError:
+        """The failure of a child that exited when it should not have: its last log line says why."""
+        lines = [line for line in self.log_tail(label).splitlines() if line.strip()]
+        why = lines[-1].strip() if lines else "no output"
+        return DemoError(f"{what}: {label} exited early: {why}", self.log_path(label))
 
     def dead(self) -> list[str]:
         """Labels of children that exited."""
@@ -80,25 +99,23 @@ class Phase:
 
     def log_tail(self, label: str, lines: int = 15) -> str:
         """The end of a child's log, for error messages."""
-        path = self.run_dir / "logs" / f"{self.name}-{label}.log"
+        path = self.log_path(label)
         return "\n".join(path.read_text(errors="replace").splitlines()[-lines:]) if path.exists() else ""
 
     def stop(self, first: tuple[str, ...] = (), grace_s: float = 10.0) -> None:
-        """SIGTERM the children (``first`` ones first, e.g. the recorder last), then SIGKILL."""
+        """SIGTERM the children (``first`` ones first, e.g. the recorder last), then SIGKILL; a
+        second Ctrl-C or SIGTERM (``interrupts.hurry``) kills what is left at once."""
         order = [c for c in self.children if c[0] in first] + [c for c in self.children if c[0] not in first]
+        hurry = interrupts.hurry
         for label, proc, _ in order:
             if proc.poll() is None:
                 proc.send_signal(signal.SIGTERM)
                 if label in first:
-                    with contextlib.suppress(subprocess.TimeoutExpired):
-                        proc.wait(grace_s)
+                    wait_exit(proc, grace_s, hurry)
         end = time.monotonic() + grace_s
         for _, proc, log in order:
-            try:
-                proc.wait(max(0.1, end - time.monotonic()))
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
+            if not wait_exit(proc, max(0.1, end - time.monotonic()), hurry):
+                kill(proc)
             log.close()
 
 
@@ -135,9 +152,9 @@ def _wait(predicate: Callable[[], bool], timeout_s: float, phase: Phase, what: s
     while not predicate():
         dead = phase.dead()
         if dead:
-            raise RuntimeError(f"{what}: {dead[0]} exited early:\n{phase.log_tail(dead[0])}")
+            raise phase.exited_early(what, dead[0])
         if time.monotonic() > end:
-            raise TimeoutError(f"{what}: not within {timeout_s:.0f} s")
+            raise DemoError(f"{what}: not within {timeout_s:.0f} s")
         time.sleep(0.05)
 
 
@@ -180,14 +197,15 @@ def teach(opts: DemoOptions, route_dir: Path, progress: ProgressFn) -> Path:
         if not _supervise(phase, "teach", lambda: drive.poll() is not None, budget_s, progress,
                           lambda: watcher.state and f"teach: {watcher.state.keyframe_count} keyframes",
                           may_exit=("teach-drive",)):
-            raise TimeoutError(f"teach drive did not finish within {budget_s:.0f} s")
+            raise DemoError(f"teach drive did not finish within {budget_s:.0f} s")
         if drive.returncode != 0:
-            raise RuntimeError(f"teach drive failed:\n{phase.log_tail('teach-drive')}")
+            raise phase.exited_early("teach", "teach-drive")
         count = watcher.state.keyframe_count if watcher.state else 0
         progress(f"teach: done, {count} keyframes")
     finally:
-        phase.stop(first=("planner",))
-        bus.close()
+        with interrupts.deferred():
+            phase.stop(first=("planner",))
+            bus.close()
     return recording
 
 
@@ -247,8 +265,9 @@ def repeat(opts: DemoOptions, route_dir: Path, progress: ProgressFn, name: str =
             progress(f"repeat: planner lost for {GIVE_UP_LOST_S:.0f} s (the robot stands still): giving up")
         time.sleep(0.5)
     finally:
-        phase.stop(first=("planner", "controller-smc", "controller-baseline"))
-        bus.close()
+        with interrupts.deferred():
+            phase.stop(first=("planner", "controller-smc", "controller-baseline"))
+            bus.close()
     return recording, finished
 
 
@@ -263,7 +282,7 @@ def _supervise(phase: Phase, what: str, done: Callable[[], bool], budget_s: floa
             return False
         dead = [d for d in phase.dead() if d not in may_exit]
         if dead:
-            raise RuntimeError(f"{what}: {dead[0]} exited early:\n{phase.log_tail(dead[0])}")
+            raise phase.exited_early(what, dead[0])
         line = status() if time.monotonic() - last > 2.0 else None
         if line:
             last = time.monotonic()

@@ -27,6 +27,8 @@ class Segment:
     angle_deg: float = 0.0
 
     def __post_init__(self) -> None:
+        if not all(math.isfinite(v) for v in (self.length_m, self.radius_m, self.angle_deg)):
+            raise ValueError("segment values must be finite numbers")
         if self.kind not in ("straight", "arc", "turn"):
             raise ValueError(f"segment kind {self.kind!r} not straight, arc or turn")
         if self.kind == "straight" and self.length_m <= 0:
@@ -128,13 +130,29 @@ def short_route() -> RoutePlan:
     ))
 
 
+#: A longer plan is a typo (the simulated worlds are tens of metres across).
+MAX_PLAN_LENGTH_M = 5000.0
+
+
 def load_route_plan(path: str | Path) -> RoutePlan:
-    """Read a plan from TOML: ``start = [x, y, yaw_deg]`` and ``[[segment]]`` tables."""
-    data = tomllib.loads(Path(path).read_text())
+    """Read a plan from TOML: ``start = [x, y, yaw_deg]`` and ``[[segment]]`` tables; ValueError
+    with a one-line reason for a file that cannot be read or is not a usable plan."""
+    try:
+        data = tomllib.loads(Path(path).read_text())
+    except OSError as exc:
+        raise ValueError(f"{path}: cannot read the route plan ({exc.strerror or exc})") from None
+    except (UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
+        raise ValueError(f"{path}: not a TOML route plan ({exc})") from None
     try:
         x, y, yaw_deg = (float(v) for v in data["start"])
         segments = tuple(Segment(**{k: (float(v) if k != "kind" else v) for k, v in seg.items()})
                          for seg in data["segment"])
     except (KeyError, TypeError, ValueError) as exc:
         raise ValueError(f"{path}: not a route plan ({exc})") from None
-    return RoutePlan(x, y, math.radians(yaw_deg), segments)
+    if not all(math.isfinite(v) for v in (x, y, yaw_deg)):
+        raise ValueError(f"{path}: not a route plan (start must be finite numbers)")
+    plan = RoutePlan(x, y, math.radians(yaw_deg), segments)
+    if not segments or not 0 < plan.length_m <= MAX_PLAN_LENGTH_M:
+        raise ValueError(f"{path}: not a route plan (it is {plan.length_m:.1f} m long; "
+                         f"0 to {MAX_PLAN_LENGTH_M:.0f} m allowed)")
+    return plan

@@ -10,6 +10,9 @@ WHEEL_RADIUS_M = 0.098
 TRACK_M = 0.37559
 SEPARATION_MULTIPLIER = 1.5
 EFFECTIVE_SEPARATION_M = TRACK_M * SEPARATION_MULTIPLIER  # 0.563385 m
+#: The Jackal's velocity limits, jackal_control's control.yaml (jackal-rosserial.md §7.1).
+MAX_SPEED_MPS = 2.0
+MAX_YAW_RATE_RADPS = 4.0
 
 
 def wheel_speeds_from_twist(

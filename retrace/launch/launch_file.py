@@ -79,7 +79,11 @@ def load_launch_file(path: str | Path) -> LaunchFile:
         data = tomllib.loads(path.read_text())
     except FileNotFoundError:
         raise LaunchFileError(f"{path}: no such launch file") from None
-    except tomllib.TOMLDecodeError as exc:
+    except IsADirectoryError:
+        raise LaunchFileError(f"{path} is a folder, not a launch file") from None
+    except OSError as exc:
+        raise LaunchFileError(f"{path}: cannot read the launch file ({exc.strerror or exc})") from None
+    except (UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
         raise LaunchFileError(f"{path}: not valid TOML: {exc}") from None
     return parse_launch(data, path)
 
@@ -95,13 +99,23 @@ def parse_launch(data: dict[str, Any], path: Path) -> LaunchFile:
     except (ValueError, TypeError):
         raise fail(f"robot {robot!r} is not a valid namespace") from None
     hosts: dict[str, HostSpec] = {}
+    if not isinstance(data.get("hosts") or {}, dict):
+        raise fail("hosts must be a table ([hosts.NAME] sections)")
+    if not isinstance(data.get("process") or [], list):
+        raise fail("process must be an array of tables ([[process]] sections)")
     for name, spec in (data.get("hosts") or {}).items():
         if not isinstance(spec, dict):
             raise fail(f"[hosts.{name}] must be a table")
         unknown = set(spec) - {"listen", "connect", "zenoh_config"}
         if unknown:
             raise fail(f"[hosts.{name}]: unknown keys {sorted(unknown)}")
+        for key in ("listen", "connect"):
+            endpoints = spec.get(key, [])
+            if not isinstance(endpoints, list) or not all(isinstance(e, str) for e in endpoints):
+                raise fail(f"[hosts.{name}]: {key} must be a list of endpoint strings")
         config = spec.get("zenoh_config")
+        if config is not None and not isinstance(config, str):
+            raise fail(f"[hosts.{name}]: zenoh_config must be a path")
         if config is not None:
             config = str((path.parent / config).resolve())
         hosts[name] = HostSpec(name, tuple(spec.get("listen", ())), tuple(spec.get("connect", ())), config)
@@ -126,7 +140,10 @@ def parse_launch(data: dict[str, Any], path: Path) -> LaunchFile:
             else:
                 raise fail(f"{where} ({name}): host {host!r} is not declared under [hosts]")
         command = spec["command"]
-        command = tuple(shlex.split(command) if isinstance(command, str) else command)
+        try:
+            command = tuple(shlex.split(command) if isinstance(command, str) else command)
+        except (ValueError, TypeError) as exc:
+            raise fail(f"{where} ({name}): command cannot be split into words ({exc})") from None
         if not command or not all(isinstance(c, str) for c in command):
             raise fail(f"{where} ({name}): command must be a string or a list of strings")
         restart = spec.get("restart", "on-failure")
@@ -135,8 +152,11 @@ def parse_launch(data: dict[str, Any], path: Path) -> LaunchFile:
         env = spec.get("env", {})
         if not isinstance(env, dict):
             raise fail(f"{where} ({name}): env must be a table")
+        max_restarts = spec.get("max_restarts", 5)
+        if not isinstance(max_restarts, int) or isinstance(max_restarts, bool) or max_restarts < 0:
+            raise fail(f"{where} ({name}): max_restarts must be a whole number ≥ 0")
         processes.append(ProcessSpec(
-            name, host, command, restart, int(spec.get("max_restarts", 5)),
+            name, host, command, restart, max_restarts,
             tuple((str(k), str(v)) for k, v in env.items()),
         ))
     return LaunchFile(path, robot, hosts, tuple(processes))

@@ -40,20 +40,38 @@ def die_with_parent() -> None:
     os.setpgrp()  # Ctrl-C in the terminal goes to the supervisor, which stops children in order
 
 
-def stop_processes(procs: list[subprocess.Popen], grace_s: float = 5.0) -> None:
-    """SIGTERM every running process of ``procs``, then SIGKILL whatever is left after ``grace_s``."""
+def wait_exit(proc: subprocess.Popen, timeout_s: float, hurry: threading.Event | None = None) -> bool:
+    """Wait until ``proc`` exits (True), ``timeout_s`` passes or ``hurry`` is set (False)."""
+    end = time.monotonic() + timeout_s
+    while True:
+        try:
+            proc.wait(min(0.02, max(0.0, end - time.monotonic())))
+            return True
+        except subprocess.TimeoutExpired:
+            if time.monotonic() >= end or (hurry is not None and hurry.is_set()):
+                return False
+
+
+def kill(proc: subprocess.Popen) -> None:
+    """SIGKILL ``proc`` (if still there) and reap it."""
+    with contextlib.suppress(ProcessLookupError):
+        proc.kill()
+    proc.wait()
+
+
+def stop_processes(procs: list[subprocess.Popen], grace_s: float = 5.0,
+                   hurry: threading.Event | None = None) -> None:
+    """SIGTERM every running process of ``procs``, then SIGKILL whatever is left after ``grace_s``
+    (at once once ``hurry`` is set: a second Ctrl-C)."""
     for proc in procs:
         if proc.poll() is None:
             with contextlib.suppress(ProcessLookupError):
                 proc.send_signal(signal.SIGTERM)
     end = time.monotonic() + grace_s
     for proc in procs:
-        try:
-            proc.wait(max(0.0, end - time.monotonic()))
-        except subprocess.TimeoutExpired:
-            log.warning("pid %d ignored SIGTERM; killing it", proc.pid)
-            proc.kill()
-            proc.wait()
+        if not wait_exit(proc, max(0.0, end - time.monotonic()), hurry):
+            log.warning("pid %d still running after SIGTERM; killing it", proc.pid)
+            kill(proc)
 
 
 @dataclasses.dataclass
@@ -131,10 +149,10 @@ class Supervisor:
                 for c in self.children
             }
 
-    def stop(self, grace_s: float = 5.0) -> None:
-        """SIGTERM every child, then SIGKILL whatever is left after ``grace_s``."""
+    def stop(self, grace_s: float = 5.0, hurry: threading.Event | None = None) -> None:
+        """SIGTERM every child, then SIGKILL whatever is left after ``grace_s`` (or once ``hurry``)."""
         with self.lock:
             procs = [c.proc for c in self.children if c.proc is not None and c.proc.poll() is None]
             for c in self.children:
                 c.state = "stopped" if c.state != "failed" else c.state
-        stop_processes(procs, grace_s)
+        stop_processes(procs, grace_s, hurry)

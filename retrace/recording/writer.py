@@ -92,7 +92,6 @@ class RecordingWriter:
         try:
             if self.path.exists():
                 raise FileExistsError(errno.EEXIST, "file exists", str(self.path))
-            self.path.parent.mkdir(parents=True, exist_ok=True)
             self._file: BinaryIO = open(self.part, "xb")  # noqa: SIM115 (lives as long as the writer)
         except OSError as exc:
             raise RecordingError(exc.errno, describe_os_error(exc, self.path)) from None

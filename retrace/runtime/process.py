@@ -20,6 +20,7 @@ from retrace import messages
 from retrace.bus import keys as keymod
 from retrace.bus.config import BusConfig
 from retrace.bus.session import Bus
+from retrace.runtime.arguments import namespace
 from retrace.runtime.clock import BusClock, Clock, WallClock
 
 DEFAULT_ROBOT = "jackal"
@@ -28,9 +29,9 @@ DEFAULT_ROBOT = "jackal"
 def add_process_arguments(parser: argparse.ArgumentParser, default_name: str | None = None) -> None:
     """Options every process takes: namespace, instance name, Zenoh endpoints, clock, logging."""
     group = parser.add_argument_group("bus and runtime")
-    group.add_argument("--robot", default=os.environ.get("RETRACE_ROBOT", DEFAULT_ROBOT),
+    group.add_argument("--robot", default=os.environ.get("RETRACE_ROBOT", DEFAULT_ROBOT), type=namespace,
                        help="robot namespace: keys live under retrace/<robot>/ (env RETRACE_ROBOT)")
-    group.add_argument("--name", default=default_name,
+    group.add_argument("--name", default=default_name, type=namespace,
                        help="instance name shown by `retrace status` (default: the process kind)")
     group.add_argument("--connect", action="append", default=[], metavar="ENDPOINT",
                        help="Zenoh endpoint to connect to, e.g. tcp/192.168.1.10:7447 (repeatable)")
@@ -72,6 +73,9 @@ class ProcessRuntime:
         setup_logging(args.log_level, f"{self.kind}/{self.name}")
         self.log = logging.getLogger(f"retrace.{self.kind}")
         self.stop_event = threading.Event()
+        #: Set by a second SIGINT/SIGTERM: whatever this process is still stopping, kill it now.
+        self.hurry = threading.Event()
+        self.signals_received = 0
         self.state = "starting"
         self.info: dict[str, str] = {}
         self.started_ns = time.time_ns()
@@ -92,7 +96,11 @@ class ProcessRuntime:
             return
 
         def stop(signum: int) -> None:
-            self.log.info("%s received: stopping", signal.Signals(signum).name)
+            if self.signals_received > 1:
+                self.log.info("%s received again: stopping now", signal.Signals(signum).name)
+                self.hurry.set()
+            else:
+                self.log.info("%s received: stopping", signal.Signals(signum).name)
             self.stop_event.set()
 
         def on_signal(signum: int, _frame: FrameType | None) -> None:
@@ -100,6 +108,7 @@ class ProcessRuntime:
             # stop_event.wait() with the event's lock (not reentrant) held: Event.set() here
             # would wait for that lock for ever (a simulator hung on SIGTERM that way). A thread
             # takes the lock once the main thread has let go of it.
+            self.signals_received += 1
             threading.Thread(target=stop, args=(signum,), name="signal-stop", daemon=True).start()
 
         signal.signal(signal.SIGINT, on_signal)
@@ -132,11 +141,3 @@ class ProcessRuntime:
         self.bus.close()
         self.log.info("stopped")
 
-
-def exit_on_sigterm() -> None:
-    """Make SIGTERM raise SystemExit in the main thread, so ``finally`` blocks stop children."""
-
-    def on_sigterm(signum: int, _frame: FrameType | None) -> None:
-        raise SystemExit(128 + signum)
-
-    signal.signal(signal.SIGTERM, on_sigterm)

@@ -19,6 +19,7 @@ from retrace.bus import keys
 from retrace.processes.camera.encoding import FrameError, encode_frame, to_size
 from retrace.processes.camera.latency import FrameDelay
 from retrace.processes.camera.sources import CaptureSource, FolderSource, FrameSource, SimSource, parse_source
+from retrace.runtime.arguments import ArgumentParser
 from retrace.runtime.process import ProcessRuntime, add_process_arguments
 from retrace.sim.appearance import Appearance
 from retrace.sim.renderer import CameraParams
@@ -32,8 +33,8 @@ RELEASE_PERIOD_S = 0.01
 
 def build_parser() -> argparse.ArgumentParser:
     """Command-line options of the camera process."""
-    parser = argparse.ArgumentParser(prog="retrace camera", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = ArgumentParser(prog="retrace camera", description=__doc__,
+                            formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--source", default="sim", help="sim, device:N, folder:PATH or video:PATH (default sim)")
     parser.add_argument("--width", type=int, default=115, help="output width in px (default 115)")
     parser.add_argument("--height", type=int, default=44, help="output height in px (default 44)")

@@ -25,6 +25,7 @@ from retrace import messages
 from retrace.bus import keys
 from retrace.bus.keys import parse_liveliness
 from retrace.processes.controller.requests import request_params
+from retrace.runtime.arguments import ArgumentParser
 from retrace.runtime.process import ProcessRuntime, add_process_arguments
 
 KIND = "control_selector"
@@ -34,7 +35,7 @@ SELECTABLE_SILENCE_S = 0.5
 
 def build_parser() -> argparse.ArgumentParser:
     """Command-line options of the control selector."""
-    parser = argparse.ArgumentParser(prog="retrace control-selector", description=__doc__)
+    parser = ArgumentParser(prog="retrace control-selector", description=__doc__)
     parser.add_argument("--fallback", action="append", default=[], metavar="NAME",
                         help="standby controller to fail over to, in order of preference (repeatable)")
     parser.add_argument("--initial", default="", metavar="NAME",

@@ -28,6 +28,7 @@ from retrace.core.control.law import LAWS, make_law, parse_gains
 from retrace.core.control.limits import DEFAULT_CATCH_UP_FRACTION, ZERO, Command, CommandLimits
 from retrace.core.ssmr import JACKAL_LIMITS
 from retrace.processes.controller.requests import request_params
+from retrace.runtime.arguments import ArgumentParser
 from retrace.runtime.process import ProcessRuntime, add_process_arguments
 
 KIND = "controller"
@@ -37,7 +38,7 @@ LIMIT_GAINS = ("max_speed_mps", "catch_up_fraction")
 
 def build_parser() -> argparse.ArgumentParser:
     """Command-line options of the controller process."""
-    parser = argparse.ArgumentParser(prog="retrace controller", description=__doc__)
+    parser = ArgumentParser(prog="retrace controller", description=__doc__)
     parser.add_argument("--law", required=True, choices=sorted(LAWS), help="control law to run")
     parser.add_argument("--rate-hz", type=float, default=50.0, help="command rate (default 50 Hz)")
     parser.add_argument("--max-speed-mps", type=float, default=0.35,

@@ -35,7 +35,9 @@ from retrace.jackal import jackal_messages as jm
 from retrace.jackal import rosserial
 from retrace.jackal.drive import CommandGate, TwistLimiter, wheel_targets
 from retrace.jackal.host_session import REFUSED, HostSession, SessionConfig
+from retrace.jackal.kinematics import MAX_SPEED_MPS, MAX_YAW_RATE_RADPS
 from retrace.jackal.odometry import WheelOdometer
+from retrace.runtime.arguments import ArgumentParser, float_up_to, positive_float, positive_int
 from retrace.runtime.process import ProcessRuntime, add_process_arguments
 
 KIND = "jackal_driver"
@@ -51,23 +53,25 @@ SHOWN_COUNTERS = ("checksum_errors", "resyncs", "decode_errors", "unknown_topic_
 
 def build_parser() -> argparse.ArgumentParser:
     """Command-line options of the driver."""
-    parser = argparse.ArgumentParser(prog="retrace jackal-driver", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = ArgumentParser(prog="retrace jackal-driver", description=__doc__,
+                            formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--port", required=True,
                         help="serial device of the MCU: /dev/jackal on the robot, a pty in tests")
-    parser.add_argument("--baud", type=int, default=115200, help="baud rate (default 115200, 8N1)")
-    parser.add_argument("--watchdog-s", type=float, default=0.25,
+    parser.add_argument("--baud", type=positive_int, default=115200, help="baud rate (default 115200, 8N1)")
+    parser.add_argument("--watchdog-s", type=positive_float, default=0.25,
                         help="zero the wheels when no fresh command arrived for this long (s)")
-    parser.add_argument("--max-speed-mps", type=float, default=2.0, help="|v| limit (m/s)")
-    parser.add_argument("--max-yaw-rate-radps", type=float, default=4.0, help="|ω| limit (rad/s)")
-    parser.add_argument("--max-accel-mps2", type=float, default=20.0, help="|dv/dt| limit (m/s²)")
-    parser.add_argument("--max-yaw-accel-radps2", type=float, default=25.0, help="|dω/dt| limit (rad/s²)")
-    parser.add_argument("--drive-rate-hz", type=float, default=50.0, help="Drive stream rate (Hz)")
-    parser.add_argument("--silence-s", type=float, default=1.0,
+    parser.add_argument("--max-speed-mps", type=float_up_to(MAX_SPEED_MPS, "m/s"), default=MAX_SPEED_MPS,
+                        help=f"|v| limit (m/s, default and most {MAX_SPEED_MPS:g})")
+    parser.add_argument("--max-yaw-rate-radps", type=float_up_to(MAX_YAW_RATE_RADPS, "rad/s"),
+                        default=MAX_YAW_RATE_RADPS, help=f"|ω| limit (rad/s, default and most {MAX_YAW_RATE_RADPS:g})")
+    parser.add_argument("--max-accel-mps2", type=positive_float, default=20.0, help="|dv/dt| limit (m/s²)")
+    parser.add_argument("--max-yaw-accel-radps2", type=positive_float, default=25.0, help="|dω/dt| limit (rad/s²)")
+    parser.add_argument("--drive-rate-hz", type=positive_float, default=50.0, help="Drive stream rate (Hz)")
+    parser.add_argument("--silence-s", type=positive_float, default=1.0,
                         help="re-handshake when no Feedback arrived for this long (s)")
-    parser.add_argument("--sync-timeout-s", type=float, default=5.0,
+    parser.add_argument("--sync-timeout-s", type=positive_float, default=5.0,
                         help="re-handshake when no time request or TopicInfo arrived for this long (s)")
-    parser.add_argument("--reopen-s", type=float, default=2.0,
+    parser.add_argument("--reopen-s", type=positive_float, default=2.0,
                         help="retry opening a missing port this often (s)")
     parser.add_argument("--heading", choices=["wheels", "imu"], default="wheels",
                         help="odometry heading from the wheels, or integrated from the MCU's "
@@ -425,8 +429,6 @@ class JackalDriver:
 def main(argv: list[str] | None = None) -> int:
     """Run the driver until SIGINT/SIGTERM."""
     args = build_parser().parse_args(argv)
-    if not (args.watchdog_s > 0 and args.drive_rate_hz > 0 and args.max_speed_mps >= 0):
-        raise SystemExit("retrace jackal-driver: --watchdog-s, --drive-rate-hz must be > 0")
     runtime = ProcessRuntime(KIND, args)
     try:
         JackalDriver(runtime, args).run()

@@ -12,6 +12,7 @@ import time
 
 from retrace.jackal.emulator import EmulatorConfig, McuEmulator
 from retrace.jackal.wheel_model import FirstOrderWheels
+from retrace.runtime.arguments import ArgumentParser
 from retrace.runtime.process import ProcessRuntime, add_process_arguments
 
 KIND = "mcu_emulator"
@@ -19,8 +20,8 @@ KIND = "mcu_emulator"
 
 def build_parser() -> argparse.ArgumentParser:
     """Command-line options of the emulator."""
-    parser = argparse.ArgumentParser(prog="retrace mcu-emulator", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = ArgumentParser(prog="retrace mcu-emulator", description=__doc__,
+                            formatter_class=argparse.RawDescriptionHelpFormatter)
     defaults = EmulatorConfig()
     parser.add_argument("--link", default=None, help="create a symlink to the pty here (e.g. /tmp/jackal)")
     parser.add_argument("--feedback-id", type=int, default=defaults.feedback_id)

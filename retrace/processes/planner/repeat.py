@@ -23,6 +23,7 @@ from retrace.core.planner_config import ConfigError, add_config_arguments, confi
 from retrace.processes.planner.frames import FrameError, decode_frame
 from retrace.route.bank import normalise_frame, prepare_route
 from retrace.route.format import RouteError, load_route
+from retrace.runtime.arguments import ArgumentParser
 from retrace.runtime.process import ProcessRuntime, add_process_arguments
 
 #: Odometry messages kept while the loop is busy (50 Hz × 20 s).
@@ -36,8 +37,8 @@ FRAME_HOLD_S = 0.05
 
 def build_parser() -> argparse.ArgumentParser:
     """Options of ``retrace repeat``."""
-    parser = argparse.ArgumentParser(prog="retrace repeat", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = ArgumentParser(prog="retrace repeat", description=__doc__,
+                            formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("route", help="route folder made by `retrace teach`")
     parser.add_argument("--loop", action="store_true", help="start again at keyframe 0 at the end")
     add_config_arguments(parser)

@@ -20,13 +20,14 @@ from retrace.core.localisation.odometry_history import OdometryHistory
 from retrace.core.planner_config import ConfigError, add_config_arguments, config_from_args
 from retrace.processes.planner.frames import FrameError, decode_frame
 from retrace.route.format import RouteError, RouteWriter
+from retrace.runtime.arguments import ArgumentParser
 from retrace.runtime.process import ProcessRuntime, add_process_arguments
 
 
 def build_parser() -> argparse.ArgumentParser:
     """Options of ``retrace teach``."""
-    parser = argparse.ArgumentParser(prog="retrace teach", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = ArgumentParser(prog="retrace teach", description=__doc__,
+                            formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("route", help="route folder to create")
     parser.add_argument("--overwrite", action="store_true", help="replace an existing route folder")
     add_config_arguments(parser)

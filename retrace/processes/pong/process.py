@@ -11,12 +11,13 @@ import time
 
 from retrace import messages
 from retrace.bus import keys
+from retrace.runtime.arguments import ArgumentParser
 from retrace.runtime.process import ProcessRuntime, add_process_arguments
 
 
 def build_parser() -> argparse.ArgumentParser:
     """Command-line options of the pong process."""
-    parser = argparse.ArgumentParser(prog="retrace pong", description=__doc__)
+    parser = ArgumentParser(prog="retrace pong", description=__doc__)
     add_process_arguments(parser, default_name="pong")
     return parser
 

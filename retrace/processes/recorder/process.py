@@ -22,6 +22,7 @@ from retrace.recording.writer import (
     RecordingError,
     RecordingWriter,
 )
+from retrace.runtime.arguments import ArgumentParser, non_negative_float, output_path, positive_float
 from retrace.runtime.process import ProcessRuntime, add_process_arguments
 
 DEFAULT_DIRECTORY = Path("recordings")
@@ -29,19 +30,19 @@ DEFAULT_DIRECTORY = Path("recordings")
 
 def build_parser() -> argparse.ArgumentParser:
     """Command-line options of the recorder."""
-    parser = argparse.ArgumentParser(prog="retrace record", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = ArgumentParser(prog="retrace record", description=__doc__,
+                            formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("keys", nargs="*", metavar="KEY",
                         help="key expressions relative to retrace/<robot>/ (default: ** = everything)")
-    parser.add_argument("-o", "--output", default=None, metavar="FILE.mcap",
+    parser.add_argument("-o", "--output", default=None, metavar="FILE.mcap", type=output_path,
                         help="output file (default: recordings/<robot>-<date>-<time>.mcap)")
-    parser.add_argument("--chunk-mb", type=float, default=DEFAULT_CHUNK_BYTES / 2**20,
+    parser.add_argument("--chunk-mb", type=positive_float, default=DEFAULT_CHUNK_BYTES / 2**20,
                         help="largest MCAP chunk before compression, MiB (default %(default)s)")
-    parser.add_argument("--flush-interval", type=float, default=DEFAULT_FLUSH_INTERVAL_S, metavar="SECONDS",
+    parser.add_argument("--flush-interval", type=positive_float, default=DEFAULT_FLUSH_INTERVAL_S, metavar="SECONDS",
                         help="close the chunk and fsync at least this often: the most a crash loses")
-    parser.add_argument("--queue-mb", type=float, default=512.0,
+    parser.add_argument("--queue-mb", type=positive_float, default=512.0,
                         help="writer queue bound, MiB; beyond it messages are dropped and counted")
-    parser.add_argument("--duration", type=float, default=0.0, metavar="SECONDS",
+    parser.add_argument("--duration", type=non_negative_float, default=0.0, metavar="SECONDS",
                         help="stop after SECONDS (0: until SIGINT/SIGTERM)")
     add_process_arguments(parser, default_name="recorder")
     return parser
@@ -97,7 +98,13 @@ def default_output(robot: str) -> Path:
 def main(argv: list[str] | None = None) -> int:
     """Record until SIGINT/SIGTERM, --duration or a write failure; exit 1 on failure."""
     args = build_parser().parse_args(argv)
-    output = Path(args.output) if args.output else default_output(args.robot)
+    output = args.output or default_output(args.robot)
+    if not args.output:
+        try:
+            output.parent.mkdir(exist_ok=True)
+        except OSError as exc:
+            print(f"retrace record: cannot create {output.parent}: {exc.strerror or exc}", file=sys.stderr)
+            return 1
     runtime = ProcessRuntime("recorder", args)
     log = runtime.log
     try:

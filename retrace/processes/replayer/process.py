@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import collections
+import math
 import sys
 import threading
 import time
@@ -42,6 +43,7 @@ from retrace.recording.replay import (
     selected,
     time_window,
 )
+from retrace.runtime.arguments import ArgumentParser, non_negative_float, positive_float
 from retrace.runtime.process import ProcessRuntime, add_process_arguments
 
 DEFAULT_OUTPUTS = (keymod.PLANNER_REFERENCE, keymod.PLANNER_CORRECTION)
@@ -54,16 +56,16 @@ LOCKSTEP_QUIET_S = 0.1
 
 def build_parser() -> argparse.ArgumentParser:
     """Command-line options of the replayer."""
-    parser = argparse.ArgumentParser(prog="retrace replay", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = ArgumentParser(prog="retrace replay", description=__doc__,
+                            formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("file", help="MCAP recording (a torn .part file works too)")
-    parser.add_argument("--rate", type=float, default=None,
+    parser.add_argument("--rate", type=non_negative_float, default=None,
                         help="playback rate (1 = real time, 0 = as fast as subscribers keep up; "
                              "default 1, or 0 with --check)")
     parser.add_argument("--loop", action="store_true", help="start over at the end")
-    parser.add_argument("--start", type=float, default=0.0, metavar="SECONDS",
+    parser.add_argument("--start", type=non_negative_float, default=0.0, metavar="SECONDS",
                         help="start this far into the recording")
-    parser.add_argument("--end", type=float, default=None, metavar="SECONDS",
+    parser.add_argument("--end", type=positive_float, default=None, metavar="SECONDS",
                         help="stop this far into the recording")
     parser.add_argument("-k", "--keys", action="append", default=[], metavar="KEY",
                         help="replay only keys matching (relative, e.g. odom, camera/*); repeatable")
@@ -73,10 +75,10 @@ def build_parser() -> argparse.ArgumentParser:
                         help="publish on the recorded keys instead of remapping into --robot")
     parser.add_argument("--wait-for", action="append", default=[], metavar="KEY",
                         help="wait until these (relative) keys have subscribers; default: any key")
-    parser.add_argument("--wait-timeout", type=float, default=10.0, metavar="SECONDS",
+    parser.add_argument("--wait-timeout", type=non_negative_float, default=10.0, metavar="SECONDS",
                         help="start anyway after this long without subscribers (default 10)")
     parser.add_argument("--no-clock", action="store_true", help="do not publish sim/clock")
-    parser.add_argument("--clock-hz", type=float, default=50.0, help="sim/clock rate in recorded time")
+    parser.add_argument("--clock-hz", type=positive_float, default=50.0, help="sim/clock rate in recorded time")
     parser.add_argument("--start-paused", action="store_true", help="wait for `replay-control resume`")
     progress = parser.add_mutually_exclusive_group()
     progress.add_argument("--progress", action="store_true", help="progress bar even if stderr is no tty")
@@ -91,9 +93,9 @@ def build_parser() -> argparse.ArgumentParser:
                              "--check: camera/image, the planner's queued input)")
     parser.add_argument("--order", choices=["log", "stamp"], default=None,
                         help="send in receive (log) order or stamp order (default: log; stamp with --check)")
-    parser.add_argument("--check-timeout", type=float, default=2.0, metavar="SECONDS",
+    parser.add_argument("--check-timeout", type=positive_float, default=2.0, metavar="SECONDS",
                         help="--check: longest wait for the outputs of one input")
-    parser.add_argument("--tolerance", type=float, default=0.0,
+    parser.add_argument("--tolerance", type=non_negative_float, default=0.0,
                         help="--check: absolute tolerance on floats (default 0: identical)")
     add_process_arguments(parser, default_name="replayer")
     return parser
@@ -165,7 +167,14 @@ class Replayer:
                     self.clock.pause(now)
                 self.clock.step(int(params.get("n", "1")))
             elif cmd == "rate":
-                self.clock.set_rate(float(params.get("rate", "1")), now)
+                try:
+                    rate = float(params.get("rate", "1"))
+                except ValueError:
+                    rate = math.nan
+                if not (math.isfinite(rate) and rate >= 0):
+                    return messages.ServiceReply(0, time.time_ns(), "", False,
+                                                 f"rate {params.get('rate')!r} is not a number ≥ 0")
+                self.clock.set_rate(rate, now)
             elif cmd != "status":
                 return messages.ServiceReply(0, time.time_ns(), "", False, f"unknown command {cmd!r}")
             self.cond.notify_all()
@@ -369,7 +378,10 @@ class Replayer:
 
 def main(argv: list[str] | None = None) -> int:
     """Replay; exit 0, 1 if --check found differences, 2 if the file cannot be read."""
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.end is not None and args.end <= args.start:
+        parser.error(f"argument --end: {args.end:g} is not after --start {args.start:g}")
     try:
         reader = RecordingReader(args.file)
         span = reader.time_range()
@@ -378,6 +390,11 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     if span is None:
         print(f"retrace replay: {args.file} holds no readable messages", file=sys.stderr)
+        return 2
+    length_s = (span[1] - span[0]) / 1e9
+    if args.start > length_s:
+        print(f"retrace replay: --start {args.start:g} s is past the end of {args.file} ({length_s:.1f} s long)",
+              file=sys.stderr)
         return 2
     runtime = ProcessRuntime("replayer", args)
     replayer = Replayer(runtime, args)

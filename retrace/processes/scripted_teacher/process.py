@@ -15,6 +15,7 @@ from retrace import messages
 from retrace.bus import keys
 from retrace.demo.route_plan import builtin_route, expand, load_route_plan, short_route
 from retrace.demo.scripted_teach import FollowerState, TeachDriveParams, teach_command
+from retrace.runtime.arguments import ArgumentParser
 from retrace.runtime.process import ProcessRuntime, add_process_arguments
 
 RATE_HZ = 50.0
@@ -23,7 +24,7 @@ GROUND_TRUTH_TIMEOUT_S = 1.0
 
 def build_parser() -> argparse.ArgumentParser:
     """Options of the scripted teach driver."""
-    parser = argparse.ArgumentParser(prog="retrace teach-drive", description=__doc__)
+    parser = ArgumentParser(prog="retrace teach-drive", description=__doc__)
     parser.add_argument("--route", default="builtin", help="builtin, short, or a route plan TOML file")
     parser.add_argument("--speed-mps", type=float, default=TeachDriveParams.speed_mps, help="driving speed")
     add_process_arguments(parser, default_name="teach-drive")

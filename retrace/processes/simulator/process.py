@@ -31,6 +31,7 @@ from typing import Any
 from retrace import messages
 from retrace.bus import keys
 from retrace.jackal.kinematics import WHEEL_RADIUS_M, wheel_speeds_from_twist
+from retrace.runtime.arguments import ArgumentParser
 from retrace.runtime.process import ProcessRuntime, add_process_arguments
 from retrace.sim.robot import STEP_S, SimulatedRobot
 from retrace.sim.terrain import TERRAINS, TerrainMap
@@ -57,8 +58,8 @@ def _pose(text: str) -> tuple[float, float, float]:
 
 def build_parser() -> argparse.ArgumentParser:
     """Command-line options of the simulator."""
-    parser = argparse.ArgumentParser(prog="retrace sim", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = ArgumentParser(prog="retrace sim", description=__doc__,
+                            formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--terrain", choices=sorted(TERRAINS), default=None,
                         help="terrain everywhere the world has no patch (default: the world's, i.e. indoor)")
     parser.add_argument("--world", default=None, metavar="FILE", help="world TOML file (default: built-in)")
