@@ -24,6 +24,10 @@ from retrace.runtime.arguments import namespace
 from retrace.runtime.clock import BusClock, Clock, WallClock
 
 DEFAULT_ROBOT = "jackal"
+#: After SIGINT/SIGTERM a process that has not ended within this long is ended at once (a
+#: recorder draining a full queue takes a few seconds); after a second signal, within HURRIED_EXIT_S.
+ORDERLY_EXIT_S = 30.0
+HURRIED_EXIT_S = 3.0
 
 
 def add_process_arguments(parser: argparse.ArgumentParser, default_name: str | None = None) -> None:
@@ -76,6 +80,7 @@ class ProcessRuntime:
         #: Set by a second SIGINT/SIGTERM: whatever this process is still stopping, kill it now.
         self.hurry = threading.Event()
         self.signals_received = 0
+        self.closed = False
         self.state = "starting"
         self.info: dict[str, str] = {}
         self.started_ns = time.time_ns()
@@ -99,9 +104,19 @@ class ProcessRuntime:
             if self.signals_received > 1:
                 self.log.info("%s received again: stopping now", signal.Signals(signum).name)
                 self.hurry.set()
+                deadline_s = HURRIED_EXIT_S
             else:
                 self.log.info("%s received: stopping", signal.Signals(signum).name)
+                deadline_s = ORDERLY_EXIT_S
             self.stop_event.set()
+            # A process asked to stop always ends, even if its stopping hangs (a Zenoh session
+            # that does not close keeps the interpreter waiting for its threads for ever).
+            time.sleep(deadline_s)
+            if self.closed and threading.main_thread().is_alive():
+                return  # stopped, and the caller carries on (a test running the runtime in-process)
+            self.log.error("still running %.0f s after %s: exiting now", deadline_s, signal.Signals(signum).name)
+            logging.shutdown()
+            os._exit(128 + signum)
 
         def on_signal(signum: int, _frame: FrameType | None) -> None:
             # The handler runs on the main thread between two bytecodes, possibly inside
@@ -139,5 +154,6 @@ class ProcessRuntime:
         self.state = "stopped"
         self.stop_event.set()
         self.bus.close()
+        self.closed = True
         self.log.info("stopped")
 
