@@ -73,6 +73,8 @@ class EmulatorFaults:
     split_frames: int = 0  # next N outgoing frames are written in 3 pieces, one per tick
     unknown_topic_frames: int = 0  # send N frames on an id nobody announced
     md5_mismatch: set[str] = dataclasses.field(default_factory=set)  # topic names given a wrong md5
+    corrupt_topic_info: set[str] = dataclasses.field(default_factory=set)  # their next TopicInfo is corrupted
+    corrupt_fraction: float = 0.0  # each outgoing frame gets a bad body checksum with this probability
     ignore_topic_requests: int = 0  # ignore the next N topic requests
     estop: bool = False  # external stop asserting: drivers off, actual_mode −1
     drivers_active: bool = True
@@ -327,6 +329,9 @@ class McuEmulator:
             for topic_id, spec in topics:
                 md5 = "0" * 32 if spec.name in self.faults.md5_mismatch else spec.md5sum
                 info = jm.TopicInfo(topic_id, spec.name, spec.message_type, md5, cfg.buffer_size)
+                if spec.name in self.faults.corrupt_topic_info:  # this one frame is lost on the way
+                    self.faults.corrupt_topic_info.discard(spec.name)
+                    self.faults.corrupt_body_checksum += 1
                 self._send(kind, info.encode())
         self.configured = True
         self._configured_s = now_s
@@ -484,8 +489,8 @@ class McuEmulator:
             f.corrupt_length_checksum -= 1
             frame[4] ^= 0x5A
             self.counts["corrupted_length"] += 1
-        elif f.corrupt_body_checksum > 0:
-            f.corrupt_body_checksum -= 1
+        elif f.corrupt_body_checksum > 0 or (f.corrupt_fraction > 0 and self._rng.random() < f.corrupt_fraction):
+            f.corrupt_body_checksum = max(0, f.corrupt_body_checksum - 1)
             frame[-1] ^= 0xA5
             self.counts["corrupted_body"] += 1
         if f.garbage_before_frames > 0:

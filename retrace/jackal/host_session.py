@@ -2,9 +2,13 @@
 
 Frames and times go in, frames to write and decoded messages come out; the driver process does
 the serial I/O. Follows rosserial_server's lifecycle (jackal-rosserial.md §4, §7.3, §9): request
-topics, learn ids from the TopicInfo answers (never hard-coded), check the md5 of ``cmd_drive``
-and ``feedback`` and refuse to drive on a mismatch, answer every time request, and start over
-when the MCU falls silent.
+topics, learn ids from the TopicInfo answers (never hard-coded), check the md5 of every topic
+it decodes and refuse to drive on a mismatch of ``cmd_drive`` or ``feedback`` (a mismatched
+``status`` or ``imu/data_raw`` is not decoded), answer every time request, and start over when
+the MCU falls silent. A TopicInfo lost on the way (one corrupted frame) must not leave a topic
+out for the whole session: while a topic the driver relies on (``wanted``: status, and the IMU
+when it steers the heading) is not announced, topics are requested again every
+``request_retry_s``, as a rosserial host does until it has heard of every topic.
 
 States: ``handshaking`` (topics requested, retried every ``request_retry_s``), ``synced``
 (driving), ``refused`` (an md5 mismatch: no Drive is ever framed; topics are re-requested every
@@ -32,6 +36,8 @@ class SessionConfig:
     refused_retry_s: float = 2.0
     stale_feedback_s: float = 0.1  # Feedback older than this is flagged stale (§7.3)
     topic_window_s: float = 1.0  # TopicInfo accepted this long after a request, ignored otherwise
+    #: Publishers of the MCU the driver relies on besides feedback: asked for again until announced.
+    wanted: tuple[str, ...] = (jm.STATUS.name,)
 
 
 @dataclasses.dataclass
@@ -47,6 +53,9 @@ class HostSession:
     """One rosserial session from the host's side; no I/O, no clock (times are arguments)."""
 
     REQUIRED = (jm.CMD_DRIVE, jm.FEEDBACK)
+    #: Topics whose md5 is checked: a mismatch on the first two refuses driving, on the others
+    #: the topic is not decoded.
+    CHECKED = (jm.CMD_DRIVE, jm.FEEDBACK, jm.STATUS, jm.IMU)
 
     def __init__(self, config: SessionConfig | None = None) -> None:
         self.config = config or SessionConfig()
@@ -93,6 +102,11 @@ class HostSession:
         """The id the MCU announced for ``cmd_drive`` in this session (None unless synced)."""
         return self._drive_id if self.synced else None
 
+    @property
+    def missing(self) -> tuple[str, ...]:
+        """The wanted publishers the MCU has not announced in this session."""
+        return tuple(name for name in self.config.wanted if name not in self.publishers)
+
     def feedback_stale(self, now_s: float) -> bool:
         """True if synced but the newest Feedback is older than ``stale_feedback_s``."""
         if not self.synced:
@@ -111,6 +125,10 @@ class HostSession:
             return self.begin(now_s)
         if self.state == REFUSED and now_s - self._request_s >= cfg.refused_retry_s:
             return self.begin(now_s)
+        if self.state == SYNCED and self.missing and now_s - self._request_s >= cfg.request_retry_s:
+            self._request_s = now_s  # ask again (the ids known so far stay valid)
+            self.counts["topic_rerequests"] += 1
+            return [rosserial.encode_frame(rosserial.ID_PUBLISHER)]
         if self.state == SYNCED:
             last_feedback = self.last_feedback_s if self.last_feedback_s is not None else self._sync_wall_s
             silent = now_s - last_feedback > cfg.silence_s
@@ -182,10 +200,9 @@ class HostSession:
     def _evaluate(self, now_s: float) -> None:
         drive = self.subscribers.get(jm.CMD_DRIVE.name)
         feedback = self.publishers.get(jm.FEEDBACK.name)
-        status = self.publishers.get(jm.STATUS.name)
-        mismatches = [spec.name for spec, info in ((jm.CMD_DRIVE, drive), (jm.FEEDBACK, feedback),
-                                                   (jm.STATUS, status))
-                      if info is not None and info.md5sum != spec.md5sum]
+        announced = {**self.publishers, jm.CMD_DRIVE.name: drive}
+        mismatches = [spec.name for spec in self.CHECKED
+                      if announced.get(spec.name) is not None and announced[spec.name].md5sum != spec.md5sum]
         if mismatches != list(self.mismatches):
             self.mismatches = tuple(mismatches)
             if mismatches:

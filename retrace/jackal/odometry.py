@@ -6,9 +6,13 @@ Pure: feed it each Feedback's travel and velocity per side, get the integrated p
 does: a skid-steer's wheels misjudge its turning (the 1.5 separation multiplier, and slip). A
 Feedback that finds no new gyro sample since the last one falls back to the wheels' heading
 change, counted in ``gyro_fallbacks``. The
-first sample latches an offset per side; a per-sample change of 1 rad or more is treated as an
-encoder jump (float32 rollover, MCU reset), dropped and folded into the offset, as the ROS2
-Jackal hardware interfaces do. Integration follows diff_drive_controller's ``odometry.cpp``:
+first sample latches an offset per side; a change larger than the wheel could have turned since
+the previous sample is treated as an encoder jump (float32 rollover, MCU reset), dropped and
+folded into the offset. The ROS2 Jackal hardware interfaces use a fixed 1 rad per sample; that
+floor stays, and the bound grows with the time between the samples' stamps (1.5 × the top wheel
+speed × Δt), so that Feedback frames lost on the way (a corrupted frame) do not make real travel
+look like a jump: at 2 m/s the wheels turn 0.41 rad per 20 ms frame, 1.2 rad across two lost ones.
+Integration follows diff_drive_controller's ``odometry.cpp``:
 second-order Runge–Kutta for near-straight steps, the exact arc otherwise.
 """
 
@@ -18,9 +22,21 @@ import dataclasses
 import math
 
 from retrace.core.ssmr import wrap_angle
-from retrace.jackal.kinematics import EFFECTIVE_SEPARATION_M, WHEEL_RADIUS_M, twist_from_wheel_speeds
+from retrace.jackal.kinematics import (
+    EFFECTIVE_SEPARATION_M,
+    MAX_SPEED_MPS,
+    MAX_YAW_RATE_RADPS,
+    WHEEL_RADIUS_M,
+    twist_from_wheel_speeds,
+)
 
 JUMP_THRESHOLD_RAD = 1.0
+#: The fastest a wheel is ever driven: top speed plus the top yaw rate's share (31.9 rad/s).
+TOP_WHEEL_SPEED_RADPS = (MAX_SPEED_MPS + MAX_YAW_RATE_RADPS * EFFECTIVE_SEPARATION_M / 2.0) / WHEEL_RADIUS_M
+#: Margin of the jump bound over the top wheel speed (stamp jitter, a burst of frames).
+JUMP_SPEED_MARGIN = 1.5
+#: The jump bound stops growing beyond this gap between stamps (the session is lost by then).
+MAX_JUMP_GAP_S = 1.0
 #: IMU samples further apart than this (s) are not integrated across (a stalled link).
 MAX_GYRO_GAP_S = 0.5
 STRAIGHT_DTHETA_RAD = 1e-6
@@ -45,9 +61,11 @@ class WheelOdometer:
     """Integrates wheel travel into a pose; no clock, no I/O."""
 
     def __init__(self, radius_m: float = WHEEL_RADIUS_M, separation_m: float = EFFECTIVE_SEPARATION_M,
-                 jump_threshold_rad: float = JUMP_THRESHOLD_RAD, heading_from_gyro: bool = False) -> None:
+                 jump_threshold_rad: float = JUMP_THRESHOLD_RAD, heading_from_gyro: bool = False,
+                 top_wheel_speed_radps: float = TOP_WHEEL_SPEED_RADPS) -> None:
         self.radius_m, self.separation_m = radius_m, separation_m
         self.jump_threshold_rad = jump_threshold_rad
+        self.top_wheel_speed_radps = top_wheel_speed_radps
         self.heading_from_gyro = heading_from_gyro
         self.gyro_yaw_rad = 0.0  # the integrated yaw rate
         self._gyro_last: tuple[float, float] | None = None  # (stamp s, rate) of the last sample
@@ -60,6 +78,7 @@ class WheelOdometer:
         self.velocity_radps = [0.0, 0.0]
         self._offset_rad = [0.0, 0.0]
         self._last_travel_rad: list[float] | None = None
+        self._last_stamp_s: float | None = None
         self.jumps = 0
         self.rejected_samples = 0
 
@@ -83,14 +102,28 @@ class WheelOdometer:
         """Forget the last travel (new rosserial session): the next sample re-latches the offsets,
         so the pose continues from where it was whatever the MCU's counters did meanwhile."""
         self._last_travel_rad = None
+        self._last_stamp_s = None
+
+    def jump_bound_rad(self, stamp_s: float | None) -> float:
+        """The largest travel per side accepted from the previous sample to one stamped ``stamp_s``:
+        1 rad, or what the wheel turns at 1.5 × its top speed in the time between the stamps
+        (at most MAX_JUMP_GAP_S of it). Without both stamps, 1 rad."""
+        if stamp_s is None or self._last_stamp_s is None or not math.isfinite(stamp_s):
+            return self.jump_threshold_rad
+        gap_s = min(max(stamp_s - self._last_stamp_s, 0.0), MAX_JUMP_GAP_S)
+        return max(self.jump_threshold_rad, JUMP_SPEED_MARGIN * self.top_wheel_speed_radps * gap_s)
 
     def update(self, left_travel_rad: float, right_travel_rad: float,
-               left_velocity_radps: float, right_velocity_radps: float) -> OdometryEstimate:
-        """Integrate one Feedback sample; non-finite samples are counted and ignored."""
+               left_velocity_radps: float, right_velocity_radps: float,
+               stamp_s: float | None = None) -> OdometryEstimate:
+        """Integrate one Feedback sample (``stamp_s``: its header stamp, which scales the jump
+        guard); non-finite samples are counted and ignored."""
         travel = [left_travel_rad, right_travel_rad]
         if not all(math.isfinite(v) for v in (*travel, left_velocity_radps, right_velocity_radps)):
             self.rejected_samples += 1
             return self.estimate()
+        bound_rad = self.jump_bound_rad(stamp_s)
+        self._last_stamp_s = stamp_s if stamp_s is not None and math.isfinite(stamp_s) else None
         if self._last_travel_rad is None:
             self._offset_rad = [travel[i] - self.position_rad[i] for i in range(2)]
             self._last_travel_rad = travel
@@ -100,7 +133,7 @@ class WheelOdometer:
         delta = [0.0, 0.0]
         for i in range(2):
             step = travel[i] - self._last_travel_rad[i]
-            if abs(step) >= self.jump_threshold_rad:
+            if abs(step) >= bound_rad:
                 self._offset_rad[i] += step  # jump guard: drop the sample, keep the position
                 self.jumps += 1
             else:

@@ -113,3 +113,40 @@ def test_random_frames_never_raise_and_never_unlock_driving() -> None:
         assert s.state in (HANDSHAKING, REFUSED)  # random bytes never form a valid cmd_drive answer
         assert s.drive_frame(1.0, 1.0) is None
     assert s.counts["decode_errors"] > 1000
+
+
+def imu_frame(topic: int = 142) -> Frame:
+    return Frame(topic, jm.Imu(jm.Header(), angular_velocity=(0.0, 0.0, 0.5)).encode())
+
+
+def test_a_lost_status_topic_info_is_asked_for_again_while_driving() -> None:
+    """One corrupted frame in the handshake loses the status TopicInfo: the session drives (it has
+    cmd_drive and feedback) but asks for the topics again every second until status is announced."""
+    s = HostSession(SessionConfig(request_retry_s=1.0, silence_s=100.0, sync_timeout_s=100.0))
+    s.begin(0.0)
+    s.on_frame(Frame(0, jm.TopicInfo(140, "feedback", jm.FEEDBACK.message_type, jm.MD5_FEEDBACK).encode()), 0.1, 0)
+    s.on_frame(Frame(1, jm.TopicInfo(110, "cmd_drive", jm.CMD_DRIVE.message_type, jm.MD5_DRIVE).encode()), 0.1, 0)
+    assert s.synced and s.drive_frame(1.0, 1.0) is not None
+    assert s.missing == ("status",)
+    status = Frame(141, jm.Status(jm.Header()).encode())
+    assert s.on_frame(status, 0.2, 0).messages == []  # an id nobody announced: not decoded
+    assert s.poll(0.9) == []
+    assert s.poll(1.0) == [rosserial.encode_frame(0)]  # asks again, still driving
+    assert s.synced and s.drive_topic_id == 110 and s.counts["topic_rerequests"] == 1
+    announce(s, 1.05)  # the MCU answers with every topic
+    assert s.missing == () and isinstance(s.on_frame(status, 1.1, 0).messages[0], jm.Status)
+    assert s.poll(2.5) == [] and s.counts["topic_rerequests"] == 1
+
+
+def test_an_imu_with_the_wrong_md5_is_not_decoded() -> None:
+    """imu/data_raw announced with an md5 that is not sensor_msgs/Imu's: its frames are not
+    decoded (their layout is unknown), the mismatch is reported, driving goes on."""
+    s = HostSession(SessionConfig(wanted=("status", "imu/data_raw")))
+    s.begin(0.0)
+    announce(s, 0.1)
+    s.on_frame(Frame(0, jm.TopicInfo(142, jm.IMU.name, jm.IMU.message_type, "0" * 32).encode()), 0.1, 0)
+    assert s.synced and s.mismatches == ("imu/data_raw",) and s.missing == ()
+    assert s.on_frame(imu_frame(), 0.2, 0).messages == [] and s.counts["imu_frames"] == 0
+    assert s.drive_frame(1.0, 1.0) is not None
+    s.on_frame(Frame(0, jm.TopicInfo(142, jm.IMU.name, jm.IMU.message_type, jm.MD5_IMU).encode()), 0.3, 0)
+    assert s.mismatches == () and isinstance(s.on_frame(imu_frame(), 0.4, 0).messages[0], jm.Imu)

@@ -5,6 +5,7 @@ an arc matches the circle; encoder jumps and NaN are rejected (jackal-rosserial.
 from __future__ import annotations
 
 import math
+import random
 
 import pytest
 
@@ -129,3 +130,38 @@ def test_gyro_heading_replaces_the_wheels_and_falls_back_without_it() -> None:
     assert odo.gyro_gaps == 1 and odo.gyro_yaw_rad == pytest.approx(1.0, abs=0.02)
     odo.add_gyro(10.02, float("nan"))
     assert odo.rejected_samples == 1
+
+
+def lossy_straight(odometer: WheelOdometer, loss: float, seed: int, stamped: bool, vx: float = 2.0,
+                   duration_s: float = 20.0) -> float:
+    """Drive straight at ``vx`` with each 50 Hz Feedback lost with probability ``loss`` (a
+    corrupted frame); the fraction of the true travel the odometer kept."""
+    rng, wheels = random.Random(seed), FirstOrderWheels()
+    wheels.set_targets(*wheel_speeds_from_twist(vx, 0.0))
+    steps = int(duration_s * 50)
+    for i in range(steps + 1):
+        t = i / 50.0
+        r = wheels.read(t)
+        if 0 < i < steps and rng.random() < loss:
+            continue
+        odometer.update(r.left_travel_rad, r.right_travel_rad, r.left_velocity_radps, r.right_velocity_radps,
+                        t if stamped else None)
+    return odometer.x_m / (wheels.read(duration_s).left_travel_rad * WHEEL_RADIUS_M)
+
+
+def test_lost_feedback_frames_do_not_look_like_encoder_jumps() -> None:
+    """At 2 m/s a wheel turns 0.41 rad per Feedback; two frames lost in a row make 1.2 rad, which
+    a fixed 1 rad guard throws away (here 12 % of the travel with 20 % of the frames lost). The
+    bound scaled by the time between the stamps keeps it all, and still drops a real jump."""
+    fixed = [lossy_straight(WheelOdometer(), 0.2, seed, stamped=False) for seed in range(5)]
+    scaled = [lossy_straight(WheelOdometer(), 0.2, seed, stamped=True) for seed in range(5)]
+    assert max(fixed) < 0.95  # the scenario bites without stamps
+    assert min(scaled) > 0.999
+    odo = WheelOdometer()
+    odo.update(0.0, 0.0, 0.0, 0.0, 10.0)
+    odo.update(0.4, 0.4, 20.0, 20.0, 10.02)
+    odo.update(1.6, 1.6, 20.0, 20.0, 10.08)  # three periods later: real travel, kept
+    odo.update(501.6, 2.0, 20.0, 20.0, 10.10)  # an MCU reset / rollover on the left: dropped
+    assert odo.jumps == 1 and odo.position_rad == pytest.approx([1.6, 2.0])
+    assert odo.jump_bound_rad(10.12) == pytest.approx(1.0)  # one period: the 1 rad floor
+    assert odo.jump_bound_rad(1e9) == pytest.approx(1.5 * odo.top_wheel_speed_radps)  # capped at 1 s

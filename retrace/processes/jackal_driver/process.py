@@ -10,7 +10,10 @@ The only process that touches the motors, so the last software line of safety:
   command's receipt.
 * Commands must be fresh: per source, seq must increase; a source whose seq falls back to 1 or
   that was quiet for at least the watchdog time is taken as restarted (drive.CommandGate).
-* An md5 mismatch on ``cmd_drive`` or ``feedback`` means no Drive is ever sent.
+* An md5 mismatch on ``cmd_drive`` or ``feedback`` means no Drive is ever sent; a mismatched
+  ``status`` or ``imu/data_raw`` is not decoded. Until the MCU has announced ``status`` (and the
+  IMU, with ``--heading imu``) topics are requested again, and while no Status (IMU sample) is
+  fresh the fault ``no_status`` (``no_imu``) says so: an e-stop is only seen through Status.
 * Serial garbage, bad checksums and malformed payloads are counted, logged (rate-limited) and
   skipped; a silent MCU is re-handshaken and a vanished port reopened, without a restart.
 """
@@ -35,7 +38,7 @@ from retrace.jackal import jackal_messages as jm
 from retrace.jackal import rosserial
 from retrace.jackal.drive import CommandGate, TwistLimiter, wheel_targets
 from retrace.jackal.host_session import REFUSED, HostSession, SessionConfig
-from retrace.jackal.kinematics import MAX_SPEED_MPS, MAX_YAW_RATE_RADPS
+from retrace.jackal.kinematics import MAX_SPEED_MPS, MAX_YAW_RATE_RADPS, wheel_speeds_from_twist
 from retrace.jackal.odometry import WheelOdometer
 from retrace.runtime.arguments import ArgumentParser, float_up_to, positive_float, positive_int
 from retrace.runtime.process import ProcessRuntime, add_process_arguments
@@ -47,8 +50,12 @@ CHECK_PERIOD_S = 0.005  # watchdog and port poll granularity
 WATCHDOG_MARGIN_S = 3 * CHECK_PERIOD_S
 STATUS_PERIOD_S = 1.0
 BATTERY_WARN_V = 24.0  # jackal_diagnostic_updater warning threshold
+#: Status comes at 1 Hz, imu/data_raw at 50 Hz: older than this (process clock) is no news.
+STATUS_TIMEOUT_S = 3.0
+IMU_TIMEOUT_S = 0.5
 SHOWN_COUNTERS = ("checksum_errors", "resyncs", "decode_errors", "unknown_topic_frames", "rejected_commands",
-                  "handshakes", "sessions_lost", "watchdog_trips", "encoder_jumps", "port_errors")
+                  "handshakes", "sessions_lost", "watchdog_trips", "encoder_jumps", "port_errors",
+                  "topic_rerequests")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -113,9 +120,12 @@ class JackalDriver:
         self.gate_lock = threading.Lock()
         self.limiter = TwistLimiter(Limits(args.max_speed_mps, args.max_yaw_rate_radps,
                                            args.max_accel_mps2, args.max_yaw_accel_radps2))
-        self.session = HostSession(SessionConfig(silence_s=args.silence_s, sync_timeout_s=args.sync_timeout_s))
+        wanted = (jm.STATUS.name, jm.IMU.name) if args.heading == "imu" else (jm.STATUS.name,)
+        self.session = HostSession(SessionConfig(silence_s=args.silence_s, sync_timeout_s=args.sync_timeout_s,
+                                                 wanted=wanted))
         self.parser = rosserial.FrameParser()
-        self.odometer = WheelOdometer(heading_from_gyro=args.heading == "imu")
+        top_wheel_radps = wheel_speeds_from_twist(args.max_speed_mps, args.max_yaw_rate_radps)[1]
+        self.odometer = WheelOdometer(heading_from_gyro=args.heading == "imu", top_wheel_speed_radps=top_wheel_radps)
         self.port: serial.Serial | None = None
         self._next_open_s = 0.0
         self._reported: collections.Counter[str] = collections.Counter()
@@ -124,6 +134,8 @@ class JackalDriver:
         self._tripped = True
         self._feedback: jm.Feedback | None = None
         self._status: jm.Status | None = None
+        self._status_clock_s: float | None = None  # when this session's newest Status came
+        self._imu_clock_s: float | None = None  # when this session's newest IMU sample came
         self._last_robot_status: tuple | None = None
         self._next_status_s = 0.0
         self._next_wifi_s = 0.0
@@ -249,8 +261,9 @@ class JackalDriver:
                 if isinstance(message, jm.Feedback):
                     self._on_feedback(message)
                 elif isinstance(message, jm.Status):
-                    self._status = message
+                    self._status, self._status_clock_s = message, clock
                 elif isinstance(message, jm.Imu):
+                    self._imu_clock_s = clock
                     self.odometer.add_gyro(message.header.stamp.to_ns() * 1e-9, message.angular_velocity[2])
                 elif isinstance(message, jm.Log):
                     self.log.info("MCU %s: %s", jm.LOG_LEVELS[min(message.level, 4)], message.msg)
@@ -269,7 +282,8 @@ class JackalDriver:
         jumps = self.odometer.jumps
         rejected = self.odometer.rejected_samples
         est = self.odometer.update(feedback.left.measured_travel, feedback.right.measured_travel,
-                                   feedback.left.measured_velocity, feedback.right.measured_velocity)
+                                   feedback.left.measured_velocity, feedback.right.measured_velocity,
+                                   feedback.header.stamp.to_ns() * 1e-9)
         if self.odometer.jumps > jumps:
             self.counters.add("encoder_jumps", self.odometer.jumps - jumps)
             self.warn.warning("jump", "encoder jump ≥ %.1f rad dropped (%d so far)",
@@ -338,7 +352,11 @@ class JackalDriver:
                 self.odometer.relatch()
             else:
                 self.log.warning("session down (%s)", self.session.state)
+                self._status_clock_s = self._imu_clock_s = None  # what the next session says counts
             self.runtime.info["session"] = self.session.state
+        if synced and self.session.missing:
+            self.warn.warning("missing", "the MCU has not announced %s: asking again",
+                              ", ".join(self.session.missing))
         if self.session.state == REFUSED:
             self.warn.warning("md5", "refusing to drive: md5 mismatch on %s", ", ".join(self.session.mismatches))
             self.runtime.info["session"] = "refused: md5 mismatch on " + ",".join(self.session.mismatches)
@@ -366,6 +384,13 @@ class JackalDriver:
         elif self.session.feedback_stale(now):
             faults.append("feedback_stale")
         faults += [f"md5_mismatch:{name}" for name in self.session.mismatches]
+        if self.session.synced:
+            clock = self.clock_s() if self.sim_time else now
+            if self._status_clock_s is None or clock - self._status_clock_s > STATUS_TIMEOUT_S:
+                faults.append("no_status")  # e-stop, drivers and battery unknown
+            if self.odometer.heading_from_gyro and (
+                    self._imu_clock_s is None or clock - self._imu_clock_s > IMU_TIMEOUT_S):
+                faults.append("no_imu")  # the heading falls back to the wheels
         if estop:
             faults.append("estop")
         if status is not None and not status.drivers_active:
