@@ -9,7 +9,7 @@ import os
 
 from retrace.bus.session import Bus
 from retrace.runtime.arguments import namespace
-from retrace.runtime.process import DEFAULT_ROBOT, bus_config_from_args
+from retrace.runtime.process import DEFAULT_ROBOT, bus_config_from_args, open_bus
 
 
 def add_client_arguments(parser: argparse.ArgumentParser) -> None:
@@ -32,4 +32,4 @@ def open_client_bus(args: argparse.Namespace) -> Bus:
                         format="%(levelname)s %(name)s: %(message)s")
     # A tool joins the host's rendezvous but never holds it: a launcher starting while a tool runs
     # would otherwise be left off it, and every later tool on that host an island.
-    return Bus(args.robot, dataclasses.replace(bus_config_from_args(args), hold_rendezvous=False))
+    return open_bus(args.robot, dataclasses.replace(bus_config_from_args(args), hold_rendezvous=False), "retrace")

@@ -13,10 +13,12 @@ from pathlib import Path
 
 from retrace.demo.pipeline import DemoError, DemoOptions
 from retrace.jackal.kinematics import MAX_SPEED_MPS
+from retrace.processes.camera.latency import MAX_LATENCY_MS
 from retrace.runtime import interrupts
 from retrace.runtime.arguments import (
     ArgumentParser,
     finite_float,
+    float_in,
     float_up_to,
     non_negative_float,
     output_folder,
@@ -61,7 +63,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--start-offset-deg", type=finite_float, default=0.0, help="heading start offset of the repeat")
     parser.add_argument("--camera-rate-hz", type=positive_float, default=10.0,
                         help="camera frames per second of sim time (default 10; K_p, K_θ act per frame)")
-    parser.add_argument("--camera-latency-ms", type=non_negative_float, default=0.0,
+    parser.add_argument("--camera-latency-ms", type=float_in(0.0, MAX_LATENCY_MS, "ms"), default=0.0,
                         help="the simulated camera's capture-to-publish delay, ms (default 0)")
     parser.add_argument("--paper-planner", action="store_true",
                         help="repeat with Table 1's planner exactly (K_θ = 0.01, raw image offsets, no gate)")

@@ -12,6 +12,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
+import re
 import signal
 import socket
 import subprocess
@@ -60,6 +61,20 @@ class DemoError(RuntimeError):
         self.log = log
 
 
+#: A retrace log line's prefix: time, process, level, logger.
+_LOG_PREFIX = re.compile(r"^\d{4}-\d\d-\d\d [\d:,]+ \S+ (?P<level>[A-Z]+) \S+: ")
+
+
+def _reason(log: str) -> str:
+    """Why a child stopped, from the end of its log: its last error line, else its last line."""
+    lines = [line.strip() for line in log.splitlines() if line.strip()]
+    for line in reversed(lines):
+        match = _LOG_PREFIX.match(line)
+        if (match and match["level"] in ("ERROR", "CRITICAL")) or (not match and "rror" in line):
+            return _LOG_PREFIX.sub("", line)
+    return _LOG_PREFIX.sub("", lines[-1]) if lines else "no output"
+
+
 def _free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
@@ -89,9 +104,7 @@ class Phase:
 
     def exited_early(self, what: str, label: str) -> DemoError:
         """The failure of a child that exited when it should not have: its last log line says why."""
-        lines = [line for line in self.log_tail(label).splitlines() if line.strip()]
-        why = lines[-1].strip() if lines else "no output"
-        return DemoError(f"{what}: {label} exited early: {why}", self.log_path(label))
+        return DemoError(f"{what}: {label} exited early: {_reason(self.log_tail(label, 40))}", self.log_path(label))
 
     def dead(self) -> list[str]:
         """Labels of children that exited."""

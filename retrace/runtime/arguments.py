@@ -62,6 +62,18 @@ def float_up_to(high: float, unit: str = "") -> Callable[[str], float]:
     return check
 
 
+def float_in(low: float, high: float, unit: str = "") -> Callable[[str], float]:
+    """A ``type=`` for a finite float in [low, high]."""
+    def check(text: str) -> float:
+        value = finite_float(text)
+        if not low <= value <= high:
+            raise argparse.ArgumentTypeError(f"{text!r} is not in [{low:g}, {high:g}]{' ' + unit if unit else ''}")
+        return value
+
+    check.__name__ = f"float_in_{low:g}_{high:g}"
+    return check
+
+
 def positive_int(text: str) -> int:
     """An integer > 0."""
     try:

@@ -10,11 +10,14 @@ from __future__ import annotations
 import argparse
 import logging
 import os
+import re
 import signal
 import socket
 import threading
 import time
 from types import FrameType
+
+import zenoh
 
 from retrace import messages
 from retrace.bus import keys as keymod
@@ -24,6 +27,7 @@ from retrace.runtime.arguments import namespace
 from retrace.runtime.clock import BusClock, Clock, WallClock
 
 DEFAULT_ROBOT = "jackal"
+_RUST_SOURCE = re.compile(r" at /\S+\.rs:\d+\.?")
 #: After SIGINT/SIGTERM a process that has not ended within this long is ended at once (a
 #: recorder draining a full queue takes a few seconds); after a second signal, within HURRIED_EXIT_S.
 ORDERLY_EXIT_S = 30.0
@@ -60,6 +64,17 @@ def bus_config_from_args(args: argparse.Namespace) -> BusConfig:
     )
 
 
+def open_bus(robot: str, config: BusConfig, who: str) -> Bus:
+    """A Bus, or exit with one line naming why the session could not open (a config file that
+    is missing or malformed, an endpoint that is wrong or taken)."""
+    try:
+        return Bus(robot, config)
+    except (OSError, zenoh.ZError) as exc:
+        text = _RUST_SOURCE.sub("", str(exc)).strip()  # Zenoh appends where in its sources it failed
+        reason = text.splitlines()[0] if text else type(exc).__name__
+        raise SystemExit(f"{who}: cannot join the Zenoh network: {reason}") from None
+
+
 def setup_logging(level: str, name: str) -> None:
     """One log line format for every process: time, process name, level, message."""
     logging.basicConfig(
@@ -84,7 +99,7 @@ class ProcessRuntime:
         self.state = "starting"
         self.info: dict[str, str] = {}
         self.started_ns = time.time_ns()
-        self.bus = Bus(args.robot, bus_config_from_args(args))
+        self.bus = open_bus(args.robot, bus_config_from_args(args), f"retrace {kind}")
         self.keys = self.bus.keys
         self.counters = self.bus.counters
         self.clock: Clock = BusClock(self.bus) if args.sim_time else WallClock()

@@ -123,9 +123,10 @@ def test_split_repeat_cut_and_restore(tmp_path: Path) -> None:
         try:
             for host in ("robot", "laptop"):
                 log = (tmp_path / f"up-{host}.log").open("wb")
+                # --insecure: a plain-TCP listener on the test's private veth link
                 ups.append(subprocess.Popen([*hosts.prefix(host), sys.executable, "-m", "retrace", "up",
-                                             str(launch), "--host", host], env=env, cwd=ROOT, stdout=log,
-                                            stderr=subprocess.STDOUT))
+                                             str(launch), "--host", host, "--insecure"], env=env, cwd=ROOT,
+                                            stdout=log, stderr=subprocess.STDOUT))
             # tools join the host's rendezvous, which the launcher holds once it is up
             def launchers_up() -> bool:
                 status = subprocess.run([*hosts.prefix("laptop"), sys.executable, "-m", "retrace", "status",

@@ -45,8 +45,10 @@ def test_split_over_veth(tmp_path: Path) -> None:
         ups = []
         for host in ("robot", "laptop"):
             log = (tmp_path / f"{host}.log").open("wb")
+            # --insecure: a plain-TCP listener on the test's private veth link
             ups.append(subprocess.Popen([*hosts.prefix(host), sys.executable, "-m", "retrace", "up", str(launch),
-                                         "--host", host], env=env, cwd=ROOT, stdout=log, stderr=subprocess.STDOUT))
+                                         "--host", host, "--insecure"], env=env, cwd=ROOT, stdout=log,
+                                        stderr=subprocess.STDOUT))
         try:
             first = _ping(hosts, env)
             assert first.returncode == 0, first.stdout + first.stderr + (tmp_path / "robot.log").read_text()

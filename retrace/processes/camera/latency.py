@@ -12,6 +12,8 @@ import collections
 from typing import Generic, TypeVar
 
 Frame = TypeVar("Frame")
+#: The longest capture-to-publish delay a camera is given (longer is a typo, not a camera).
+MAX_LATENCY_MS = 1000.0
 
 
 class FrameDelay(Generic[Frame]):

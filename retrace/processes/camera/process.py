@@ -17,7 +17,7 @@ import argparse
 from retrace import messages
 from retrace.bus import keys
 from retrace.processes.camera.encoding import FrameError, encode_frame, to_size
-from retrace.processes.camera.latency import FrameDelay
+from retrace.processes.camera.latency import MAX_LATENCY_MS, FrameDelay
 from retrace.processes.camera.sources import CaptureSource, FolderSource, FrameSource, SimSource, parse_source
 from retrace.runtime.arguments import ArgumentParser
 from retrace.runtime.process import ProcessRuntime, add_process_arguments
@@ -26,7 +26,6 @@ from retrace.sim.renderer import CameraParams
 from retrace.sim.world import WorldError, load_world
 
 #: Largest --latency-ms accepted (a camera slower than this is broken, not late).
-MAX_LATENCY_MS = 1000.0
 #: Tick of the simulated camera while it holds frames (the latency's resolution).
 RELEASE_PERIOD_S = 0.01
 
