@@ -34,7 +34,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--insecure", action="store_true",
                         help="listen beyond loopback although no peer has to log in (no user/password, no "
                              "mutual TLS): anyone on the network may then drive the robot. Without it, "
-                             "`up` refuses such a listener (see docs/real-jackal.md, section 6)")
+                             "`up` refuses such a listener (docs/real-jackal.md, \"Who may drive the robot\")")
     add_process_arguments(parser)
     return parser
 

@@ -22,7 +22,7 @@ from tests.recording.test_files import T0, odom
 
 #: (argv, exit status, a piece of the one line it must print). ``{d}`` is the test's folder.
 BAD_INPUT: list[tuple[str, int, str]] = [
-    ("route info {d}/route --png /nonexistent/x.png", 2, "argument --png: /nonexistent/x.png: folder /nonexistent"),
+    ("route info {d}/route --png {d}/absent/x.png", 2, "argument --png: {d}/absent/x.png: folder {d}/absent does"),
     ("repeat {d}/route --config {d}/binary.toml", 1, "is not TOML"),
     ("up {d}", 1, "is a folder, not a launch file"),
     ("up {d}/binary.toml", 1, "not valid TOML"),
@@ -38,17 +38,17 @@ BAD_INPUT: list[tuple[str, int, str]] = [
     ("demo --speed 100", 2, "argument --speed: '100' is not in (0, 2] m/s"),
     ("demo --speed nan", 2, "argument --speed: 'nan' is not a finite number"),
     ("demo --run-dir {d}", 2, "argument --run-dir: {d} already holds files"),
-    ("demo --run-dir /nonexistent/run", 2, "argument --run-dir: /nonexistent/run: folder /nonexistent"),
+    ("demo --run-dir {d}/absent/run", 2, "argument --run-dir: {d}/absent/run: folder {d}/absent does"),
     ("eval --speed 3", 2, "argument --speed: '3' is not in (0, 2] m/s"),
     ("secure init /proc/nope --robot-address 192.168.131.1", 1, "cannot create /proc/nope"),
     ("secure init {d}/certs --robot-address 192.168.131.1 --port 70000", 2, "argument --port: '70000' is not a port"),
     ("status --robot Bad!", 2, "argument --robot: 'Bad!' is not a valid key chunk"),
     ("pong --name 'Two Words'", 2, "argument --name: 'Two Words' is not a valid key chunk"),
-    ("pong --zenoh-config /nonexistent/zenoh.json5", 1, "Zenoh config file /nonexistent/zenoh.json5 does not exist"),
+    ("pong --zenoh-config {d}/absent/zenoh.json5", 1, "Zenoh config file {d}/absent/zenoh.json5 does not exist"),
     ("record --chunk-mb -1", 2, "argument --chunk-mb: '-1' must be greater than 0"),
     ("record --queue-mb -5", 2, "argument --queue-mb: '-5' must be greater than 0"),
     ("record --flush-interval 0", 2, "argument --flush-interval: '0' must be greater than 0"),
-    ("record -o /nonexistent/dir/x.mcap", 2, "argument -o/--output: /nonexistent/dir/x.mcap: folder /nonexistent/dir"),
+    ("record -o {d}/absent/x.mcap", 2, "argument -o/--output: {d}/absent/x.mcap: folder {d}/absent does"),
     ("replay {d}/run.mcap --rate -1", 2, "argument --rate: '-1' must not be negative"),
     ("replay {d}/run.mcap --rate nan", 2, "argument --rate: 'nan' is not a finite number"),
     ("replay {d}/run.mcap --start 1e9", 2, "--start 1e+09 s is past the end of {d}/run.mcap (4.0 s long)"),
@@ -98,7 +98,7 @@ def test_bad_input_is_one_line_and_a_non_zero_exit(argv: str, code: int, piece: 
     out, err = capsys.readouterr()
     print(f"| `retrace {argv.format(d='D')}` | `{err.strip().replace(str(folder), 'D')}` | {status} |")
     assert out == "" and status == code and err.count("\n") == 1 and piece.format(d=folder) in err, (status, err)
-    assert not (folder / "certs").exists() and not Path("/nonexistent").exists()
+    assert not (folder / "certs").exists() and not (folder / "absent").exists()  # nothing made
 
 
 def test_the_entry_point_prints_one_line(folder: Path) -> None:
@@ -123,11 +123,12 @@ def test_a_closed_stdout_is_a_quiet_exit(folder: Path) -> None:
 def test_a_demo_whose_child_fails_says_why_in_one_line(tmp_path: Path) -> None:
     """Every child of the demo fails at once (a Zenoh config file that is not there): the demo
     stops the rest and ends with one line naming the child, why, and its log; no traceback."""
-    env = {**_env(), "RETRACE_ZENOH_CONFIG": "/nonexistent/zenoh.json5"}
+    missing = tmp_path / "absent" / "zenoh.json5"
+    env = {**_env(), "RETRACE_ZENOH_CONFIG": str(missing)}
     result = subprocess.run([sys.executable, "-m", "retrace", "demo", "--route", "short", "--run-dir",
                              str(tmp_path / "run")], env=env, cwd=ROOT, capture_output=True, text=True, timeout=120)
     last = result.stderr.splitlines()[-1]
     assert result.returncode == 1 and "Traceback" not in result.stderr, result.stderr
     assert last.startswith("retrace demo: teach start: ") and "exited early: " in last, last
-    assert "Zenoh config file /nonexistent/zenoh.json5 does not exist" in last
+    assert f"Zenoh config file {missing} does not exist" in last
     assert f"(log: {tmp_path / 'run' / 'logs'}" in last
