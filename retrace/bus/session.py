@@ -15,6 +15,7 @@ import logging
 import os
 import threading
 import time
+import weakref
 from collections.abc import Callable
 from typing import Any, Generic, TypeVar
 
@@ -128,6 +129,7 @@ class Bus:
         self._keep: list[Any] = []  # declared Zenoh objects live as long as the bus (pitfall 10)
         self._reject_log_at: dict[str, float] = {}
         self._closed = False
+        _OPEN.add(self)
 
     # ---------------------------------------------------------------- publish / subscribe
     def publisher(
@@ -314,6 +316,7 @@ class Bus:
         if self._closed:
             return
         self._closed = True
+        _OPEN.discard(self)
         self._keep.clear()
         try:
             self.session.close()
@@ -325,6 +328,17 @@ class Bus:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+#: Every bus not closed yet. A session left open keeps the interpreter waiting for Zenoh's
+#: callback threads at exit, for ever: :func:`close_all` is the last thing a command does.
+_OPEN: weakref.WeakSet[Bus] = weakref.WeakSet()
+
+
+def close_all() -> None:
+    """Close every bus still open (a command that failed half-way must not hang at exit)."""
+    for bus in list(_OPEN):
+        bus.close()
 
 
 def _open_session(config: BusConfig) -> zenoh.Session:
@@ -350,4 +364,4 @@ def _open_session(config: BusConfig) -> zenoh.Session:
             dataclasses.replace(config, connect=(*config.connect, rendezvous))))
 
 
-__all__ = ["DEFAULT_LEASE_MS", "DEFAULT_RENDEZVOUS", "Bus", "Counters", "Latest", "Publisher"]
+__all__ = ["DEFAULT_LEASE_MS", "DEFAULT_RENDEZVOUS", "Bus", "Counters", "Latest", "Publisher", "close_all"]

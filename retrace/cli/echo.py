@@ -13,17 +13,18 @@ import time
 
 from retrace import messages
 from retrace.cli.client import add_client_arguments, open_client_bus
-from retrace.runtime.arguments import ArgumentParser
+from retrace.runtime.arguments import ArgumentParser, key_expression, non_negative_float, non_negative_int
 
 
 def build_parser() -> argparse.ArgumentParser:
     """Options of ``retrace echo``."""
     parser = ArgumentParser(prog="retrace echo", description=__doc__,
                             formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("key", help="key expression, relative to retrace/<robot>/ (e.g. odom, cmd_vel/*)")
+    parser.add_argument("key", type=key_expression,
+                        help="key expression, relative to retrace/<robot>/ (e.g. odom, cmd_vel/*)")
     add_client_arguments(parser)
-    parser.add_argument("-n", "--count", type=int, default=0, help="exit after N messages")
-    parser.add_argument("--timeout", type=float, default=0.0, help="exit after SECONDS (0: never)")
+    parser.add_argument("-n", "--count", type=non_negative_int, default=0, help="exit after N messages")
+    parser.add_argument("--timeout", type=non_negative_float, default=0.0, help="exit after SECONDS (0: never)")
     parser.add_argument("--json", action="store_true", help="one JSON object per line")
     return parser
 

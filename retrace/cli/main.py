@@ -77,3 +77,7 @@ def main(argv: list[str] | None = None) -> int:
         # process killed by SIGPIPE would, and keep the interpreter from flushing into it again
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 128 + signal.SIGPIPE
+    finally:
+        session = sys.modules.get("retrace.bus.session")
+        if session is not None:
+            session.close_all()  # a session left open by a command that failed would hang the exit

@@ -93,6 +93,17 @@ def port_number(text: str) -> int:
     return value
 
 
+def non_negative_int(text: str) -> int:
+    """An integer ≥ 0."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"{text!r} must not be negative")
+    return value
+
+
 def output_path(text: str) -> Path:
     """A file to create: its folder must exist already (a typo must not grow a new tree of
     folders), and it must not be a folder itself."""
@@ -113,6 +124,20 @@ def output_folder(text: str) -> Path:
     if not path.parent.is_dir():
         raise argparse.ArgumentTypeError(f"{text}: folder {path.parent} does not exist")
     return path
+
+
+def key_expression(text: str) -> str:
+    """A Zenoh key expression (``odom``, ``camera/*``, ``retrace/jackal/**``): no empty chunk, no
+    leading or trailing slash, wildcards only as whole chunks."""
+    import zenoh  # here, so that commands without a bus do not load it
+
+    try:
+        zenoh.KeyExpr(text)
+    except zenoh.ZError:
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is not a key expression (chunks separated by single '/', * and ** as whole chunks)"
+        ) from None
+    return text
 
 
 def namespace(text: str) -> str:

@@ -49,6 +49,8 @@ BAD_INPUT: list[tuple[str, int, str]] = [
     ("record --queue-mb -5", 2, "argument --queue-mb: '-5' must be greater than 0"),
     ("record --flush-interval 0", 2, "argument --flush-interval: '0' must be greater than 0"),
     ("record -o {d}/absent/x.mcap", 2, "argument -o/--output: {d}/absent/x.mcap: folder {d}/absent does"),
+    ("record 'odom//x'", 2, "argument KEY: 'odom//x' is not a key expression"),
+    ("echo /odom", 2, "argument key: '/odom' is not a key expression"),
     ("replay {d}/run.mcap --rate -1", 2, "argument --rate: '-1' must not be negative"),
     ("replay {d}/run.mcap --rate nan", 2, "argument --rate: 'nan' is not a finite number"),
     ("replay {d}/run.mcap --start 1e9", 2, "--start 1e+09 s is past the end of {d}/run.mcap (4.0 s long)"),

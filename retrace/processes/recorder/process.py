@@ -22,7 +22,13 @@ from retrace.recording.writer import (
     RecordingError,
     RecordingWriter,
 )
-from retrace.runtime.arguments import ArgumentParser, non_negative_float, output_path, positive_float
+from retrace.runtime.arguments import (
+    ArgumentParser,
+    key_expression,
+    non_negative_float,
+    output_path,
+    positive_float,
+)
 from retrace.runtime.process import ProcessRuntime, add_process_arguments
 
 DEFAULT_DIRECTORY = Path("recordings")
@@ -32,7 +38,7 @@ def build_parser() -> argparse.ArgumentParser:
     """Command-line options of the recorder."""
     parser = ArgumentParser(prog="retrace record", description=__doc__,
                             formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("keys", nargs="*", metavar="KEY",
+    parser.add_argument("keys", nargs="*", metavar="KEY", type=key_expression,
                         help="key expressions relative to retrace/<robot>/ (default: ** = everything)")
     parser.add_argument("-o", "--output", default=None, metavar="FILE.mcap", type=output_path,
                         help="output file (default: recordings/<robot>-<date>-<time>.mcap)")

@@ -43,7 +43,7 @@ from retrace.recording.replay import (
     selected,
     time_window,
 )
-from retrace.runtime.arguments import ArgumentParser, non_negative_float, positive_float
+from retrace.runtime.arguments import ArgumentParser, key_expression, non_negative_float, positive_float
 from retrace.runtime.process import ProcessRuntime, add_process_arguments
 
 DEFAULT_OUTPUTS = (keymod.PLANNER_REFERENCE, keymod.PLANNER_CORRECTION)
@@ -67,9 +67,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help="start this far into the recording")
     parser.add_argument("--end", type=positive_float, default=None, metavar="SECONDS",
                         help="stop this far into the recording")
-    parser.add_argument("-k", "--keys", action="append", default=[], metavar="KEY",
+    parser.add_argument("-k", "--keys", action="append", default=[], metavar="KEY", type=key_expression,
                         help="replay only keys matching (relative, e.g. odom, camera/*); repeatable")
-    parser.add_argument("-x", "--exclude", action="append", default=[], metavar="KEY",
+    parser.add_argument("-x", "--exclude", action="append", default=[], metavar="KEY", type=key_expression,
                         help="do not replay keys matching; repeatable")
     parser.add_argument("--keep-namespace", action="store_true",
                         help="publish on the recorded keys instead of remapping into --robot")
