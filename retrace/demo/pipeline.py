@@ -115,16 +115,18 @@ class Phase:
         path = self.log_path(label)
         return "\n".join(path.read_text(errors="replace").splitlines()[-lines:]) if path.exists() else ""
 
-    def stop(self, first: tuple[str, ...] = (), grace_s: float = 10.0) -> None:
-        """SIGTERM the children (``first`` ones first, e.g. the recorder last), then SIGKILL; a
-        second Ctrl-C or SIGTERM (``interrupts.hurry``) kills what is left at once."""
+    def stop(self, first: tuple[str, ...] = (), grace_s: float = 5.0) -> None:
+        """SIGTERM the ``first`` children and give them ``grace_s`` together, then the others (e.g.
+        the recorder, last), then SIGKILL what is left; a second Ctrl-C or SIGTERM
+        (``interrupts.hurry``) kills what is left at once."""
         order = [c for c in self.children if c[0] in first] + [c for c in self.children if c[0] not in first]
         hurry = interrupts.hurry
+        first_end = time.monotonic() + grace_s
         for label, proc, _ in order:
             if proc.poll() is None:
                 proc.send_signal(signal.SIGTERM)
                 if label in first:
-                    wait_exit(proc, grace_s, hurry)
+                    wait_exit(proc, max(0.0, first_end - time.monotonic()), hurry)
         end = time.monotonic() + grace_s
         for _, proc, log in order:
             if not wait_exit(proc, max(0.1, end - time.monotonic()), hurry):

@@ -1,9 +1,9 @@
 """Two SIGTERMs (coreutils ``timeout``) or two Ctrl-Cs in a row: ``demo``, ``up`` and ``replay``
 exit promptly and leave no child process behind, whichever moment the second signal lands in.
 
-The signals go out 20 ms apart, soon after the command has started its children. One child is
-hung first (SIGSTOP: it cannot act on SIGTERM), so the second signal surely lands while the
-first is still stopping the children. There it used to cut the stopping short (``demo`` then
+Soon after the command has started its children, one child is hung (SIGSTOP: it cannot act on
+SIGTERM) and the first signal sent; the second follows once another child has gone, so it surely
+lands while the first is still stopping the children. There it used to cut the stopping short (``demo`` then
 never exited, and its recorder, simulator, driver and camera ran on); now it makes the stopping
 hurry: what is left is killed at once instead of after its grace time (10 s in ``demo``, 5 s in
 ``up``).
@@ -30,7 +30,7 @@ pytestmark = pytest.mark.slow
 EXIT_WITHIN_S = 15.0
 #: ... and with a hung child, well under the grace time the child would get without it.
 HURRIED_S = 4.0
-SECOND_SIGNAL_AFTER_S = 0.02
+SECOND_SIGNAL_AFTER_S = 0.02  # replay: no children to watch
 
 LAUNCH = """
 robot = "{robot}"
@@ -95,7 +95,9 @@ def interrupt_twice(argv: list[str], env: dict[str, str], signum: int, children:
         kids = children_of(proc.pid)
         os.kill(kids[0], signal.SIGSTOP)
         proc.send_signal(signum)
-        time.sleep(SECOND_SIGNAL_AFTER_S)
+        # the second signal once the stopping is under way: another child is gone, the hung one
+        # is waited for (two signals close together may reach the process as one)
+        assert wait_for(lambda: not all(running(k) for k in kids[1:]), 30, 0.005), log.read_text()
         proc.send_signal(signum)
         sent = time.monotonic()
         try:
