@@ -14,6 +14,7 @@ from pathlib import Path
 from retrace.demo.pipeline import DemoError, DemoOptions
 from retrace.jackal.kinematics import MAX_SPEED_MPS
 from retrace.processes.camera.latency import MAX_LATENCY_MS
+from retrace.processes.scripted_teacher.process import route_plan
 from retrace.runtime import interrupts
 from retrace.runtime.arguments import (
     ArgumentParser,
@@ -25,17 +26,6 @@ from retrace.runtime.arguments import (
     output_path,
     positive_float,
 )
-
-
-def route_plan(text: str) -> str:
-    """``type=`` of --route: builtin, short, or a route plan file that reads as a valid plan."""
-    from retrace.processes.scripted_teacher.process import plan_from_name
-
-    try:
-        plan_from_name(text)
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from None
-    return text
 
 
 def run_folder(text: str) -> Path:
@@ -107,8 +97,12 @@ def main(argv: list[str] | None = None) -> int:
     if not finished:
         progress("the planner did not report the end of the route")
     label = f"{args.controller} {args.terrain} {args.speed} m/s"
-    result = evaluate_demo(run_dir / "teach.mcap", run_dir / "repeat.mcap", run_dir / "figure4.png", label,
-                           args.seed, [k.stamp_ns for k in route.keyframes])
+    try:
+        result = evaluate_demo(run_dir / "teach.mcap", run_dir / "repeat.mcap", run_dir / "figure4.png", label,
+                               args.seed, [k.stamp_ns for k in route.keyframes])
+    except (ValueError, OSError) as exc:  # a recording without what the evaluation needs
+        print(f"retrace demo: cannot evaluate the run: {exc} (recordings in {run_dir})", file=sys.stderr)
+        return 1
     print(result.table)
     print(f"\nfigure: {result.figure}\nrecordings: {run_dir / 'teach.mcap'}, {run_dir / 'repeat.mcap'}")
     if args.json:

@@ -7,6 +7,7 @@ round trip, which needs no clock sync.
 from __future__ import annotations
 
 import argparse
+import sys
 import threading
 import time
 
@@ -14,16 +15,16 @@ from retrace import messages
 from retrace.bus import keys
 from retrace.cli.client import add_client_arguments, open_client_bus
 from retrace.core.statistics import percentile
-from retrace.runtime.arguments import ArgumentParser
+from retrace.runtime.arguments import ArgumentParser, non_negative_float, non_negative_int, positive_int
 
 
 def build_parser() -> argparse.ArgumentParser:
     """Options of ``retrace ping``."""
     parser = ArgumentParser(prog="retrace ping", description=__doc__)
     add_client_arguments(parser)
-    parser.add_argument("-n", "--count", type=int, default=1000, help="pings to send (default 1000)")
-    parser.add_argument("--interval", type=float, default=0.002, help="seconds between pings")
-    parser.add_argument("--size", type=int, default=0, help="padding bytes per ping")
+    parser.add_argument("-n", "--count", type=positive_int, default=1000, help="pings to send (default 1000)")
+    parser.add_argument("--interval", type=non_negative_float, default=0.002, help="seconds between pings")
+    parser.add_argument("--size", type=non_negative_int, default=0, help="padding bytes per ping")
     return parser
 
 
@@ -85,7 +86,11 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     with open_client_bus(args) as bus:
         time.sleep(0.3)
-        result = measure(bus, args.count, args.interval, args.size)
+        try:
+            result = measure(bus, args.count, args.interval, args.size)
+        except RuntimeError as exc:  # nobody answers
+            print(f"retrace ping: {exc}", file=sys.stderr)
+            return 1
     print(f"{result['received']}/{result['sent']} pongs; one-way p50 {result['one_way_p50_ms']:.3f} ms "
           f"p99 {result['one_way_p99_ms']:.3f} ms; round trip p50 {result['rtt_p50_ms']:.3f} ms "
           f"p99 {result['rtt_p99_ms']:.3f} ms max {result['rtt_max_ms']:.3f} ms")

@@ -18,7 +18,8 @@ import tty
 
 from retrace import messages
 from retrace.cli.client import add_client_arguments, open_client_bus
-from retrace.runtime.arguments import ArgumentParser
+from retrace.jackal.kinematics import MAX_SPEED_MPS, MAX_YAW_RATE_RADPS
+from retrace.runtime.arguments import ArgumentParser, float_up_to, positive_float
 
 RATE_HZ = 20.0
 
@@ -56,10 +57,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser = ArgumentParser(prog="retrace teleop", description=__doc__,
                             formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--stream", default="cmd_vel", help="stream to publish on (default cmd_vel)")
-    parser.add_argument("--speed-step", type=float, default=0.05, help="m/s per w/s press")
-    parser.add_argument("--turn-step", type=float, default=0.1, help="rad/s per a/d press")
-    parser.add_argument("--max-speed", type=float, default=0.6, help="m/s")
-    parser.add_argument("--max-turn", type=float, default=1.5, help="rad/s")
+    parser.add_argument("--speed-step", type=positive_float, default=0.05, help="m/s per w/s press")
+    parser.add_argument("--turn-step", type=positive_float, default=0.1, help="rad/s per a/d press")
+    parser.add_argument("--max-speed", type=float_up_to(MAX_SPEED_MPS, "m/s"), default=0.6, help="m/s")
+    parser.add_argument("--max-turn", type=float_up_to(MAX_YAW_RATE_RADPS, "rad/s"), default=1.5, help="rad/s")
     add_client_arguments(parser)
     return parser
 

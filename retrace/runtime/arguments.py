@@ -93,6 +93,21 @@ def port_number(text: str) -> int:
     return value
 
 
+def int_in(low: int, high: int) -> Callable[[str], int]:
+    """A ``type=`` for an integer in [low, high]."""
+    def check(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+        if not low <= value <= high:
+            raise argparse.ArgumentTypeError(f"{text!r} is not in [{low}, {high}]")
+        return value
+
+    check.__name__ = f"int_in_{low}_{high}"
+    return check
+
+
 def non_negative_int(text: str) -> int:
     """An integer ≥ 0."""
     try:

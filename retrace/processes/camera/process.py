@@ -19,7 +19,7 @@ from retrace.bus import keys
 from retrace.processes.camera.encoding import FrameError, encode_frame, to_size
 from retrace.processes.camera.latency import MAX_LATENCY_MS, FrameDelay
 from retrace.processes.camera.sources import CaptureSource, FolderSource, FrameSource, SimSource, parse_source
-from retrace.runtime.arguments import ArgumentParser
+from retrace.runtime.arguments import ArgumentParser, float_in, int_in, positive_float, positive_int
 from retrace.runtime.process import ProcessRuntime, add_process_arguments
 from retrace.sim.appearance import Appearance
 from retrace.sim.renderer import CameraParams
@@ -35,20 +35,21 @@ def build_parser() -> argparse.ArgumentParser:
     parser = ArgumentParser(prog="retrace camera", description=__doc__,
                             formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--source", default="sim", help="sim, device:N, folder:PATH or video:PATH (default sim)")
-    parser.add_argument("--width", type=int, default=115, help="output width in px (default 115)")
-    parser.add_argument("--height", type=int, default=44, help="output height in px (default 44)")
-    parser.add_argument("--rate-hz", type=float, default=10.0, help="frames per second of the clock (default 10)")
+    parser.add_argument("--width", type=positive_int, default=115, help="output width in px (default 115)")
+    parser.add_argument("--height", type=positive_int, default=44, help="output height in px (default 44)")
+    parser.add_argument("--rate-hz", type=positive_float, default=10.0,
+                        help="frames per second of the clock (default 10)")
     parser.add_argument("--encoding", choices=["mono8", "bgr8", "jpeg"], default="mono8")
-    parser.add_argument("--jpeg-quality", type=int, default=90)
+    parser.add_argument("--jpeg-quality", type=int_in(1, 100), default=90)
     parser.add_argument("--loop", action="store_true", help="folder/video: start again at the end")
-    parser.add_argument("--latency-ms", type=float, default=0.0,
+    parser.add_argument("--latency-ms", type=float_in(0.0, MAX_LATENCY_MS, "ms"), default=0.0,
                         help="capture-to-read delay of the camera: real frames are stamped this much before "
                              "they are read, simulated ones published this much after their pose (default 0)")
     sim = parser.add_argument_group("sim source")
     sim.add_argument("--world", default=None, metavar="FILE", help="world TOML file (default: built-in)")
     sim.add_argument("--appearance-seed", type=int, default=None,
                      help="appearance change of this run (lighting, noise, passers-by); default: none")
-    sim.add_argument("--oversample", type=int, default=4, help="supersampling factor (default 4)")
+    sim.add_argument("--oversample", type=positive_int, default=4, help="supersampling factor (default 4)")
     sim.add_argument("--projection", choices=["equal-angle", "pinhole"], default="equal-angle")
     add_process_arguments(parser, default_name="camera")
     return parser

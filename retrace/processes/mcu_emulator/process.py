@@ -12,7 +12,7 @@ import time
 
 from retrace.jackal.emulator import EmulatorConfig, McuEmulator
 from retrace.jackal.wheel_model import FirstOrderWheels
-from retrace.runtime.arguments import ArgumentParser
+from retrace.runtime.arguments import ArgumentParser, finite_float, non_negative_float, positive_float
 from retrace.runtime.process import ProcessRuntime, add_process_arguments
 
 KIND = "mcu_emulator"
@@ -28,14 +28,14 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--status-id", type=int, default=defaults.status_id)
     parser.add_argument("--cmd-drive-id", type=int, default=defaults.cmd_drive_id)
     parser.add_argument("--wifi-id", type=int, default=defaults.wifi_id)
-    parser.add_argument("--feedback-rate-hz", type=float, default=defaults.feedback_rate_hz)
-    parser.add_argument("--status-rate-hz", type=float, default=defaults.status_rate_hz)
-    parser.add_argument("--command-timeout-s", type=float, default=defaults.command_timeout_s,
+    parser.add_argument("--feedback-rate-hz", type=positive_float, default=defaults.feedback_rate_hz)
+    parser.add_argument("--status-rate-hz", type=positive_float, default=defaults.status_rate_hz)
+    parser.add_argument("--command-timeout-s", type=positive_float, default=defaults.command_timeout_s,
                         help="the emulated MCU's own command timeout (s)")
-    parser.add_argument("--tau-s", type=float, default=0.05, help="wheel speed time constant (s)")
-    parser.add_argument("--imu-rate-hz", type=float, default=defaults.imu_rate_hz,
+    parser.add_argument("--tau-s", type=positive_float, default=0.05, help="wheel speed time constant (s)")
+    parser.add_argument("--imu-rate-hz", type=non_negative_float, default=defaults.imu_rate_hz,
                         help="publish imu/data_raw at this rate (the real MCU: 50; default 0: not at all)")
-    parser.add_argument("--gyro-bias-radps", type=float, default=0.0, help="bias added to the IMU's yaw rate")
+    parser.add_argument("--gyro-bias-radps", type=finite_float, default=0.0, help="bias added to the IMU's yaw rate")
     parser.add_argument("--md5-mismatch", action="append", default=[], metavar="TOPIC",
                         help="announce TOPIC with a wrong md5 (repeatable; the driver must refuse)")
     parser.add_argument("--estop", action="store_true", help="start with the external stop asserted")

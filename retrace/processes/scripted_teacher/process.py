@@ -15,7 +15,8 @@ from retrace import messages
 from retrace.bus import keys
 from retrace.demo.route_plan import builtin_route, expand, load_route_plan, short_route
 from retrace.demo.scripted_teach import FollowerState, TeachDriveParams, teach_command
-from retrace.runtime.arguments import ArgumentParser
+from retrace.jackal.kinematics import MAX_SPEED_MPS
+from retrace.runtime.arguments import ArgumentParser, float_up_to
 from retrace.runtime.process import ProcessRuntime, add_process_arguments
 
 RATE_HZ = 50.0
@@ -25,8 +26,10 @@ GROUND_TRUTH_TIMEOUT_S = 1.0
 def build_parser() -> argparse.ArgumentParser:
     """Options of the scripted teach driver."""
     parser = ArgumentParser(prog="retrace teach-drive", description=__doc__)
-    parser.add_argument("--route", default="builtin", help="builtin, short, or a route plan TOML file")
-    parser.add_argument("--speed-mps", type=float, default=TeachDriveParams.speed_mps, help="driving speed")
+    parser.add_argument("--route", default="builtin", type=route_plan,
+                        help="builtin, short, or a route plan TOML file")
+    parser.add_argument("--speed-mps", type=float_up_to(MAX_SPEED_MPS, "m/s"), default=TeachDriveParams.speed_mps,
+                        help="driving speed")
     add_process_arguments(parser, default_name="teach-drive")
     return parser
 
@@ -38,6 +41,15 @@ def plan_from_name(name: str):
     if name == "short":
         return short_route()
     return load_route_plan(name)
+
+
+def route_plan(text: str) -> str:
+    """``type=`` of --route: builtin, short, or a route plan file that reads as a valid plan."""
+    try:
+        plan_from_name(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return text
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -31,7 +31,7 @@ from typing import Any
 from retrace import messages
 from retrace.bus import keys
 from retrace.jackal.kinematics import WHEEL_RADIUS_M, wheel_speeds_from_twist
-from retrace.runtime.arguments import ArgumentParser
+from retrace.runtime.arguments import ArgumentParser, non_negative_float, positive_float
 from retrace.runtime.process import ProcessRuntime, add_process_arguments
 from retrace.sim.robot import STEP_S, SimulatedRobot
 from retrace.sim.terrain import TERRAINS, TerrainMap
@@ -64,17 +64,17 @@ def build_parser() -> argparse.ArgumentParser:
                         help="terrain everywhere the world has no patch (default: the world's, i.e. indoor)")
     parser.add_argument("--world", default=None, metavar="FILE", help="world TOML file (default: built-in)")
     parser.add_argument("--seed", type=int, default=0, help="seed of every random layer (default 0)")
-    parser.add_argument("--rate", type=float, default=1.0,
+    parser.add_argument("--rate", type=non_negative_float, default=1.0,
                         help="sim seconds per wall second (default 1; 0 = as fast as possible)")
     parser.add_argument("--pty-link", default=None, metavar="PATH",
                         help="symlink to the emulated MCU's pty (give it to jackal-driver --port)")
     parser.add_argument("--start-pose", type=_pose, default=None, metavar="X,Y,YAW",
                         help="initial pose in the world (m, m, rad; default: the route's start)")
-    parser.add_argument("--odom-scale", type=float, default=1.0,
+    parser.add_argument("--odom-scale", type=positive_float, default=1.0,
                         help="encoder scale factor k (0.7–1.3 corrupts odometry; default 1)")
     parser.add_argument("--gyro-heading", action="store_true",
                         help="--direct odometry takes heading from a simulated gyro, not the wheels")
-    parser.add_argument("--imu-rate-hz", type=float, default=0.0,
+    parser.add_argument("--imu-rate-hz", type=non_negative_float, default=0.0,
                         help="the emulated MCU publishes imu/data_raw (the true yaw rate) at this rate (0: not)")
     parser.add_argument("--direct", action="store_true",
                         help="no MCU/driver: take cmd_vel directly and publish odom")
