@@ -1,7 +1,7 @@
 """The key scheme: ``retrace/<robot>/<stream>`` for data, ``@live`` and ``@srv`` for the control plane.
 
 Chunks starting with ``@`` match only literally in Zenoh, so a recorder on ``retrace/<robot>/**``
-sees every data stream and none of the liveliness tokens or services (zenoh-mcap.md §1.10).
+sees every data stream and none of the liveliness tokens or services (docs/zenoh-mcap.md §1.10).
 """
 
 from __future__ import annotations
@@ -11,19 +11,29 @@ import re
 ROOT = "retrace"
 _CHUNK = re.compile(r"^[a-z0-9_][a-z0-9_.-]*$")
 
-# Data streams, relative to the robot's namespace (design.md, "Keys").
+# Data streams, relative to the robot's namespace (the key table in README.md).
 CAMERA_IMAGE = "camera/image"
 ODOM = "odom"
 STATUS = "status"
 PLANNER_REFERENCE = "planner/reference"
 PLANNER_CORRECTION = "planner/correction"
 PLANNER_STATE = "planner/state"
+PLANNER_SETUP = "planner/setup"
 CMD_VEL = "cmd_vel"
 CONTROL_ACTIVE = "control/active"
 SIM_GROUND_TRUTH = "sim/ground_truth"
 SIM_CLOCK = "sim/clock"
+SIM_PACE = "sim/pace"
+#: Process log lines: ``@log/<kind>/<name>`` (an ``@`` chunk, so ``**`` does not match them:
+#: a tool that wants them asks for ``Keys.all_logs``).
+LOG = "@log"
 PING = "diagnostics/ping"
 PONG = "diagnostics/pong"
+
+
+def sim_pace(participant: str) -> str:
+    """A lockstep participant's reports to the simulator, e.g. ``sim/pace/camera``."""
+    return f"{SIM_PACE}/{check_chunk(participant)}"
 
 
 def controller_cmd_vel(controller: str) -> str:
@@ -58,6 +68,15 @@ class Keys:
     def all_data(self) -> str:
         """Key expression that matches every data stream of the robot (not @live, not @srv)."""
         return f"{self.prefix}/**"
+
+    @property
+    def all_logs(self) -> str:
+        """Key expression of every process's log lines (``retrace/<robot>/@log/**``)."""
+        return f"{self.prefix}/{LOG}/**"
+
+    def log(self, kind: str, name: str) -> str:
+        """Stream of one process's log lines, relative: ``@log/<kind>/<name>``."""
+        return f"{LOG}/{check_chunk(kind)}/{check_chunk(name)}"
 
     def liveliness(self, kind: str, name: str, instance: str) -> str:
         """Token of one process instance: ``retrace/<robot>/@live/<kind>/<name>/<instance>``."""

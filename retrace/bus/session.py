@@ -1,7 +1,7 @@
 """A thin typed layer over a Zenoh session: publish/subscribe messages, latest-only frames,
 request/reply, liveliness. Nothing here knows about robots.
 
-Rules it enforces so that no process stalls (zenoh-mcap.md §0): every subscription is either a
+Rules it enforces so that no process stalls (docs/zenoh-mcap.md §0): every subscription is either a
 short callback or a ``RingChannel`` (never an unread FIFO); every declared object is kept on the
 ``Bus`` until it closes; every query is finalised; every decode failure is counted and logged
 instead of raised into Zenoh's threads.
@@ -120,13 +120,18 @@ class Latest(Generic[M]):
 class Bus:
     """One Zenoh session of one process, scoped to one robot's namespace."""
 
-    def __init__(self, robot: str, config: BusConfig | None = None) -> None:
+    def __init__(self, robot: str, config: BusConfig | None = None, lossless: bool = False) -> None:
         self.keys = Keys(robot)
+        # Simulation and replay (sim time) lose nothing: publishers wait for a congested link
+        # (congestion control BLOCK) instead of dropping; a robot's commands drop rather than wait.
+        self.congestion = zenoh.CongestionControl.BLOCK if lossless else zenoh.CongestionControl.DROP
         self.config = config or BusConfig()
         self.counters = Counters()
         self.session = _open_session(self.config)
         self.instance = str(self.session.zid())[:8]
         self._keep: list[Any] = []  # declared Zenoh objects live as long as the bus (pitfall 10)
+        #: Keys this bus publishes and key expressions it subscribes to (shown by `retrace topic`).
+        self.declared: dict[str, set[str]] = {"publishes": set(), "subscribes": set()}
         self._reject_log_at: dict[str, float] = {}
         self._closed = False
         _OPEN.add(self)
@@ -135,19 +140,21 @@ class Bus:
     def publisher(
         self, stream: str, cls: type[M], *, command: bool = False, absolute: bool = False
     ) -> Publisher[M]:
-        """A typed publisher on ``stream``. ``command=True``: real-time priority, express, DROP."""
+        """A typed publisher on ``stream``. ``command=True``: real-time priority, express. Congestion
+        control DROP, or BLOCK on a lossless bus."""
         key = stream if absolute else self.keys.data(stream)
         encoding = zenoh.Encoding("application/msgpack").with_schema(cls.schema_name())
         if command:
             pub = self.session.declare_publisher(
-                key, encoding=encoding, congestion_control=zenoh.CongestionControl.DROP,
+                key, encoding=encoding, congestion_control=self.congestion,
                 priority=zenoh.Priority.REAL_TIME, express=True,
             )
         else:
             pub = self.session.declare_publisher(
-                key, encoding=encoding, congestion_control=zenoh.CongestionControl.DROP
+                key, encoding=encoding, congestion_control=self.congestion
             )
         self._keep.append(pub)
+        self.declared["publishes"].add(key)
         return Publisher(self, key, cls, pub)
 
     def subscribe(
@@ -188,6 +195,7 @@ class Bus:
 
         handler = zenoh.handlers.Callback(on_sample, indirect=False) if in_arrival_order else on_sample
         self._keep.append(self.session.declare_subscriber(key, handler))
+        self.declared["subscribes"].add(key)
 
     def subscribe_raw(self, key_expr: str, callback: Callable[[str, bytes, str], None]) -> None:
         """Untyped subscription for tools (echo, recorder): ``callback(key, payload, encoding)``."""
@@ -203,12 +211,14 @@ class Bus:
                 log.exception("callback for %s failed", sample.key_expr)
 
         self._keep.append(self.session.declare_subscriber(key_expr, on_sample))
+        self.declared["subscribes"].add(key_expr)
 
     def latest(self, stream: str, cls: type[M], *, absolute: bool = False) -> Latest[M]:
         """A latest-only subscription, for frames: read it with ``take()``."""
         key = stream if absolute else self.keys.data(stream)
         sub = self.session.declare_subscriber(key, zenoh.handlers.RingChannel(1))
         self._keep.append(sub)
+        self.declared["subscribes"].add(key)
         return Latest(self, key, cls, sub)
 
     def _decode(self, cls: type[M], sample: zenoh.Sample) -> M | None:
@@ -224,6 +234,10 @@ class Bus:
                 log.warning("rejected a message on %s: %s (rejected so far: %d)",
                             key, exc, self.counters["rejected"])
             return None
+
+    def keep(self, declared: Any) -> None:
+        """Hold a declared Zenoh object (subscriber, queryable…) for the life of the bus."""
+        self._keep.append(declared)
 
     # ---------------------------------------------------------------- request / reply
     def serve(self, key: str, handler: Callable[[dict[str, str], bytes | None], messages.Message]) -> None:

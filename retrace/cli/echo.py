@@ -14,11 +14,12 @@ import time
 from retrace import messages
 from retrace.cli.client import add_client_arguments, open_client_bus
 from retrace.runtime.arguments import ArgumentParser, key_expression, non_negative_float, non_negative_int
+from retrace.runtime.help_text import plain
 
 
 def build_parser() -> argparse.ArgumentParser:
     """Options of ``retrace echo``."""
-    parser = ArgumentParser(prog="retrace echo", description=__doc__,
+    parser = ArgumentParser(prog="retrace echo", description=plain(__doc__),
                             formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("key", type=key_expression,
                         help="key expression, relative to retrace/<robot>/ (e.g. odom, cmd_vel/*)")

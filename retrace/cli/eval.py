@@ -19,13 +19,16 @@ from retrace.jackal.kinematics import MAX_SPEED_MPS
 from retrace.processes.scripted_teacher.process import route_plan
 from retrace.runtime import interrupts
 from retrace.runtime.arguments import ArgumentParser, float_up_to, non_negative_float, output_folder, output_path
+from retrace.runtime.help_text import plain
 
 
 def build_parser() -> argparse.ArgumentParser:
     """Options of ``retrace eval``."""
-    parser = ArgumentParser(prog="retrace eval", description=__doc__)
+    parser = ArgumentParser(prog="retrace eval", description=plain(__doc__))
     parser.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3], help="seeds (default 1 2 3)")
-    parser.add_argument("--rate", type=non_negative_float, default=2.0, help="simulation speed × real time (default 2)")
+    parser.add_argument("--rate", type=non_negative_float, default=0.0,
+                        help="the fastest the simulation may run, × real time (default 0: as fast as the "
+                             "pipeline keeps up; results do not depend on it)")
     parser.add_argument("--route", default="builtin", type=route_plan, help="builtin, short, or a route plan TOML")
     parser.add_argument("--no-sensitivity", action="store_true", help="skip the sensitivity analysis")
     parser.add_argument("--out", default=None, type=output_folder, help="output folder (default runs/eval-<time>)")

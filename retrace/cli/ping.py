@@ -16,11 +16,12 @@ from retrace.bus import keys
 from retrace.cli.client import add_client_arguments, open_client_bus
 from retrace.core.statistics import percentile
 from retrace.runtime.arguments import ArgumentParser, non_negative_float, non_negative_int, positive_int
+from retrace.runtime.help_text import plain
 
 
 def build_parser() -> argparse.ArgumentParser:
     """Options of ``retrace ping``."""
-    parser = ArgumentParser(prog="retrace ping", description=__doc__)
+    parser = ArgumentParser(prog="retrace ping", description=plain(__doc__))
     add_client_arguments(parser)
     parser.add_argument("-n", "--count", type=positive_int, default=1000, help="pings to send (default 1000)")
     parser.add_argument("--interval", type=non_negative_float, default=0.002, help="seconds between pings")

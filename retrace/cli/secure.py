@@ -16,11 +16,12 @@ import sys
 
 from retrace.launch.security import SecureLinkError, make_secure_link
 from retrace.runtime.arguments import ArgumentParser, output_folder, port_number, positive_int
+from retrace.runtime.help_text import plain
 
 
 def build_parser() -> argparse.ArgumentParser:
     """Options of ``retrace secure``."""
-    parser = ArgumentParser(prog="retrace secure", description=__doc__,
+    parser = ArgumentParser(prog="retrace secure", description=plain(__doc__),
                             formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = parser.add_subparsers(dest="action", required=True)
     init = sub.add_parser("init", help="create the CA, certificate, users and Zenoh configs")

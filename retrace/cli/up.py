@@ -20,12 +20,13 @@ from retrace.launch.launch_file import LaunchFileError, load_launch_file
 from retrace.launch.security import credentials_of, exposure, write_child_config
 from retrace.launch.supervisor import Supervisor, free_loopback_port
 from retrace.runtime.arguments import ArgumentParser
+from retrace.runtime.help_text import plain
 from retrace.runtime.process import ProcessRuntime, add_process_arguments, bus_config_from_args
 
 
 def build_parser() -> argparse.ArgumentParser:
     """Options of ``retrace up``."""
-    parser = ArgumentParser(prog="retrace up", description=__doc__)
+    parser = ArgumentParser(prog="retrace up", description=plain(__doc__))
     parser.add_argument("file", help="launch file (TOML)")
     parser.add_argument("--host", default=None,
                         help="which host's processes to start (default: this machine's hostname, "

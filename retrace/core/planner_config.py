@@ -3,7 +3,7 @@
 Defaults are the SMC paper's Table 1 (Nourizadeh, Milford & Fischer) for the image processing
 system of Dall'Osto et al.: 115 × 44 images, 9 × 9 patches, NCC search ±75 px, ρ̄ = 0.1,
 75° FOV, τ_s = 0.1 m, τ_θ = 5°, K_p = K_θ = 0.01, K_s = 3 (read as the search range SR,
-reference/visual-planner.md §9), 0.35 m/s. Overrides come from a TOML file (a ``[planner]``
+docs/visual-planner.md §9), 0.35 m/s. Overrides come from a TOML file (a ``[planner]``
 table or top-level keys) and from ``--set key=value`` on the command line, in that order.
 """
 
@@ -59,6 +59,10 @@ class PlannerConfig:
     turn_drift_per_rt_rad: float = 0.1  # odometry heading drift (rad) per √(rad turned)
     initial_offset_m: float = 0.03  # sideways offset's error at the start (1σ)
     initial_heading_deg: float = 3.0  # heading's error at the start (1σ)
+    # Inputs: a frame is taken once odometry this long past its stamp has come (input_order.py), so
+    # where it falls among the odometry does not depend on which arrived first; later is "late"
+    reorder_window_s: float = 0.1
+    max_waiting_frames: int = 16  # frames waiting for their odometry; the oldest beyond is skipped
     gain_rate_hz: float = 0.0  # 0: gains per frame (paper); > 0: per frame at this rate, scaled by frame interval
     search_neighbours: int = 3  # K_s: match 2·K_s + 3 keyframes around the next goal
     turning_ratio: float = 0.5  # segment is a turn on the spot if shorter than ratio · τ_s
@@ -110,6 +114,8 @@ class PlannerConfig:
             (min(self.skid_m_per_rt_s, self.heading_drift_deg_per_rt_m, self.turn_drift_per_rt_rad,
                  self.initial_offset_m, self.initial_heading_deg) >= 0, "offset filter noise levels must be ≥ 0"),
             (self.sequence_frames >= 1 and self.recover_frames >= 1, "frame counts must be ≥ 1"),
+            (0 <= self.reorder_window_s <= 2.0 and self.max_waiting_frames >= 1,
+             "reorder_window_s must be in [0, 2] and max_waiting_frames ≥ 1"),
             (0 < self.speed_mps <= 3.0, "speed_mps must be in (0, 3]"),
             (self.turn_rate_radps > 0 and self.accel_mps2 > 0 and self.turn_accel_radps2 > 0,
              "turn rate and accelerations must be > 0"),
@@ -146,7 +152,30 @@ class PlannerConfig:
         return from_mapping(changes, self)
 
 
-IMAGE_KEYS = ("image_width_px", "image_height_px", "patch_size_px", "crop_top", "crop_bottom")
+IMAGE_KEYS = ("image_width_px", "image_height_px", "patch_size_px", "crop_top", "crop_bottom", "fov_deg")
+
+
+@dataclasses.dataclass(frozen=True)
+class CameraSettings:
+    """What a camera says about its frames: the band the planner should compare (fractions of the
+    rows dropped at the top and bottom, e.g. a fisheye's rim and ceiling) and its horizontal field
+    of view. ``retrace camera --crop-top/--crop-bottom/--fov-deg`` sends them with every frame,
+    teach stores them in the route and repeat uses the route's."""
+
+    fov_deg: float = 0.0  # 0: not known (the planner's fov_deg stands)
+    crop_top: float = 0.0
+    crop_bottom: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not (0 <= self.crop_top < 1 and 0 <= self.crop_bottom < 1 and self.crop_top + self.crop_bottom < 1):
+            raise ConfigError("camera crop fractions must be in [0, 1) and leave rows")
+        if not (math.isfinite(self.fov_deg) and 0 <= self.fov_deg < 360):
+            raise ConfigError("camera fov_deg must be in [0, 360) (0: not known)")
+
+    def applied_to(self, config: PlannerConfig) -> PlannerConfig:
+        """``config`` with this camera's crop, and its FOV where known."""
+        fov = {"fov_deg": self.fov_deg} if self.fov_deg > 0 else {}
+        return config.replace(crop_top=self.crop_top, crop_bottom=self.crop_bottom, **fov)
 
 
 def _coerce(name: str, tp: Any, value: Any) -> Any:

@@ -1,8 +1,8 @@
 """The host (rosserial server) side of one session with the Jackal MCU, as a pure state machine.
 
 Frames and times go in, frames to write and decoded messages come out; the driver process does
-the serial I/O. Follows rosserial_server's lifecycle (jackal-rosserial.md §4, §7.3, §9): request
-topics, learn ids from the TopicInfo answers (never hard-coded), check the md5 of every topic
+the serial I/O. Follows rosserial_server's lifecycle (docs/jackal-rosserial.md §4, §7.3, §9):
+request topics, learn ids from the TopicInfo answers (never hard-coded), check the md5 of every topic
 it decodes and refuse to drive on a mismatch of ``cmd_drive`` or ``feedback`` (a mismatched
 ``status`` or ``imu/data_raw`` is not decoded), answer every time request, and start over when
 the MCU falls silent. A TopicInfo lost on the way (one corrupted frame) must not leave a topic
@@ -68,6 +68,7 @@ class HostSession:
         self._request_s = -1e18
         self._sync_wall_s = self._sync_clock_s = 0.0
         self.last_feedback_s: float | None = None
+        self.last_feedback_clock_s: float | None = None
         self._drive_id: int | None = None
 
     # ---------------------------------------------------------------- lifecycle
@@ -91,7 +92,7 @@ class HostSession:
         self._by_id.clear()
         self._drive_id = None
         self.mismatches = ()
-        self.last_feedback_s = None
+        self.last_feedback_s = self.last_feedback_clock_s = None
 
     @property
     def synced(self) -> bool:
@@ -131,7 +132,10 @@ class HostSession:
             return [rosserial.encode_frame(rosserial.ID_PUBLISHER)]
         if self.state == SYNCED:
             last_feedback = self.last_feedback_s if self.last_feedback_s is not None else self._sync_wall_s
-            silent = now_s - last_feedback > cfg.silence_s
+            last_clock = (self.last_feedback_clock_s if self.last_feedback_clock_s is not None
+                          else self._sync_clock_s)
+            # both clocks: a simulation held by lockstep is quiet in wall time, not in its own
+            silent = now_s - last_feedback > cfg.silence_s and clock_s - last_clock > cfg.silence_s
             unsynced = (now_s - self._sync_wall_s > cfg.sync_timeout_s
                         and clock_s - self._sync_clock_s > cfg.sync_timeout_s)
             if silent or unsynced:
@@ -163,7 +167,7 @@ class HostSession:
                 name, _ = self._by_id[tid]
                 if name == jm.FEEDBACK.name:
                     out.messages.append(jm.Feedback.decode(frame.payload))
-                    self.last_feedback_s = now_s
+                    self.last_feedback_s, self.last_feedback_clock_s = now_s, clock_s
                     self.counts["feedback_frames"] += 1
                 elif name == jm.STATUS.name and jm.STATUS.name not in self.mismatches:
                     out.messages.append(jm.Status.decode(frame.payload))

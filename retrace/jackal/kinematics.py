@@ -1,4 +1,4 @@
-"""Jackal differential-drive kinematics: body twist ↔ wheel speeds (jackal-rosserial.md §8).
+"""Jackal differential-drive kinematics: body twist ↔ wheel speeds (docs/jackal-rosserial.md §8).
 
 The effective separation is the URDF track times jackal_control's wheel_separation_multiplier
 (0.37559 m × 1.5), which is what the stock driver uses to turn cmd_vel into wheel speeds.
@@ -10,7 +10,7 @@ WHEEL_RADIUS_M = 0.098
 TRACK_M = 0.37559
 SEPARATION_MULTIPLIER = 1.5
 EFFECTIVE_SEPARATION_M = TRACK_M * SEPARATION_MULTIPLIER  # 0.563385 m
-#: The Jackal's velocity limits, jackal_control's control.yaml (jackal-rosserial.md §7.1).
+#: The Jackal's velocity limits, jackal_control's control.yaml (docs/jackal-rosserial.md §7.1).
 MAX_SPEED_MPS = 2.0
 MAX_YAW_RATE_RADPS = 4.0
 

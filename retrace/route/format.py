@@ -10,6 +10,7 @@ detected. The manifest records the planner parameters the route was taught with.
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import json
 import math
 import os
@@ -84,14 +85,23 @@ class RouteWriter:
         for stale in (self.path / INDEX, self.path / MANIFEST):
             if stale.exists():
                 stale.unlink()
-        manifest = {
+        self._manifest = {
             "format": FORMAT_NAME, "version": FORMAT_VERSION, "name": name or self.path.name,
             "created_ns": int(created_ns), "config": config.to_dict(),
         }
-        _write_atomic(self.path / MANIFEST, (json.dumps(manifest, indent=2) + "\n").encode())
+        _write_atomic(self.path / MANIFEST, (json.dumps(self._manifest, indent=2) + "\n").encode())
         self._index = open(self.path / INDEX, "ab")  # noqa: SIM115 - held open for the teach run
         _fsync_dir(self.path)
         self.count = 0
+        self.config = config
+
+    def set_config(self, config: PlannerConfig) -> None:
+        """Record other parameters (the camera's, known at its first frame); before the first keyframe only."""
+        if self.count:
+            raise RouteError(f"{self.path}: parameters can change only before the first keyframe")
+        self._manifest["config"] = config.to_dict()
+        _write_atomic(self.path / MANIFEST, (json.dumps(self._manifest, indent=2) + "\n").encode())
+        self.config = config
 
     def append(self, stamp_ns: int, pose: tuple[float, float, float], image: np.ndarray) -> Keyframe:
         """Store one keyframe (image as PNG, grey or BGR as received) and fsync it."""
@@ -133,6 +143,16 @@ class Route:
     config: PlannerConfig
     keyframes: list[Keyframe]
     warnings: list[str]
+
+    @property
+    def digest(self) -> str:
+        """SHA-256 of what the planner uses: the image settings and every keyframe (pose, stamp,
+        size and image checksum), so two folders with the same route give the same digest."""
+        h = hashlib.sha256(json.dumps(self.config.image_keys(), sort_keys=True).encode())
+        for k in self.keyframes:
+            h.update(f"{k.index} {k.stamp_ns} {k.x_m!r} {k.y_m!r} {k.yaw_rad!r} {k.width} {k.height} "
+                     f"{k.crc32}\n".encode())
+        return h.hexdigest()
 
     @property
     def poses(self) -> np.ndarray:

@@ -15,6 +15,7 @@ import signal
 import socket
 import threading
 import time
+from collections.abc import Callable
 from types import FrameType
 
 import zenoh
@@ -25,6 +26,7 @@ from retrace.bus.config import BusConfig
 from retrace.bus.session import Bus
 from retrace.runtime.arguments import namespace
 from retrace.runtime.clock import BusClock, Clock, WallClock
+from retrace.runtime.log_stream import BusLogHandler
 
 DEFAULT_ROBOT = "jackal"
 _RUST_SOURCE = re.compile(r" at /\S+\.rs:\d+\.?")
@@ -64,11 +66,11 @@ def bus_config_from_args(args: argparse.Namespace) -> BusConfig:
     )
 
 
-def open_bus(robot: str, config: BusConfig, who: str) -> Bus:
+def open_bus(robot: str, config: BusConfig, who: str, lossless: bool = False) -> Bus:
     """A Bus, or exit with one line naming why the session could not open (a config file that
     is missing or malformed, an endpoint that is wrong or taken)."""
     try:
-        return Bus(robot, config)
+        return Bus(robot, config, lossless=lossless)
     except (OSError, zenoh.ZError) as exc:
         text = _RUST_SOURCE.sub("", str(exc)).strip()  # Zenoh appends where in its sources it failed
         reason = text.splitlines()[0] if text else type(exc).__name__
@@ -99,10 +101,15 @@ class ProcessRuntime:
         self.state = "starting"
         self.info: dict[str, str] = {}
         self.started_ns = time.time_ns()
-        self.bus = open_bus(args.robot, bus_config_from_args(args), f"retrace {kind}")
+        self.bus = open_bus(args.robot, bus_config_from_args(args), f"retrace {kind}",
+                            lossless=bool(args.sim_time))
         self.keys = self.bus.keys
         self.counters = self.bus.counters
-        self.clock: Clock = BusClock(self.bus) if args.sim_time else WallClock()
+        self.sim_time = bool(args.sim_time)
+        self.clock: Clock = BusClock(self.bus) if self.sim_time else WallClock()
+        self._close_hooks: list[Callable[[], None]] = []
+        self._log_handler = BusLogHandler(self.bus, self.kind, self.name, self.clock.now_ns)
+        logging.getLogger().addHandler(self._log_handler)  # log lines also on the bus (``@log/...``)
         self.bus.serve(
             self.keys.service(self.kind, self.name, self.bus.instance, "status"), self._on_status
         )
@@ -129,8 +136,9 @@ class ProcessRuntime:
             time.sleep(deadline_s)
             if self.closed and threading.main_thread().is_alive():
                 return  # stopped, and the caller carries on (a test running the runtime in-process)
-            self.log.error("still running %.0f s after %s: exiting now", deadline_s, signal.Signals(signum).name)
-            logging.shutdown()
+            # straight to stderr: a logging handler's lock may be held by the hung thread
+            os.write(2, f"{self.kind}/{self.name}: still running {deadline_s:.0f} s after "
+                        f"{signal.Signals(signum).name}: exiting now\n".encode())
             os._exit(128 + signum)
 
         def on_signal(signum: int, _frame: FrameType | None) -> None:
@@ -149,7 +157,7 @@ class ProcessRuntime:
             seq=0, stamp_ns=time.time_ns(), frame_id="", kind=self.kind, name=self.name,
             instance=self.bus.instance, pid=os.getpid(), host=socket.gethostname(),
             started_ns=self.started_ns, state=self.state, counters=self.counters.snapshot(),
-            info=dict(self.info),
+            info={**self.info, **{k: " ".join(sorted(v)) for k, v in self.bus.declared.items()}},
         )
 
     def now_ns(self) -> int:
@@ -164,11 +172,22 @@ class ProcessRuntime:
         """Ask every loop of this process to end."""
         self.stop_event.set()
 
+    def on_close(self, hook: Callable[[], None]) -> None:
+        """Run ``hook`` (last registered first) just before the session closes."""
+        self._close_hooks.append(hook)
+
     def close(self) -> None:
-        """Withdraw the liveliness token and close the session."""
+        """Run the close hooks, withdraw the liveliness token and close the session."""
         self.state = "stopped"
         self.stop_event.set()
+        for hook in reversed(self._close_hooks):
+            try:
+                hook()
+            except Exception as exc:  # a hook must not keep the session open
+                self.log.warning("on close: %s", exc)
+        self._close_hooks.clear()
+        self.log.info("stopped")
+        logging.getLogger().removeHandler(self._log_handler)
         self.bus.close()
         self.closed = True
-        self.log.info("stopped")
 

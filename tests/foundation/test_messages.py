@@ -19,17 +19,23 @@ def examples() -> list[m.Message]:
         m.WheelOdometry(1, 5, "odom", 1.0, -2.0, 0.5, 0.3, 0.1, 10.0, 10.5, 0.29, 0.31),
         m.GroundTruth(1, 5, "world", 1.0, 2.0, 3.0, 0.1, 0.0, 0.2, "indoor"),
         m.Clock(1, 1_000_000_000, "", 4.0),
+        m.Pace(1, 1_000_000_000, "", "camera", 1_100_000_000, "camera/image", 1_000_000_000),
+        m.Pace(2, 1_000_000_000, "", "planner", upstream="camera/image", handled_ns=900_000_000,
+               window_ns=100_000_000, leaving=True),
         m.VelocityCommand(7, 99, "base_link", 0.35, -0.2, "smc"),
         m.ActiveController(1, 2, "", "smc", "request"),
         m.RobotStatus(1, 2, "", False, "velocity", 26.1, ("left_driver_fault",), True, False),
         m.Reference(1, 2, "odom", 1.0, 2.0, 0.1, 0.35, 0.0, 0.0, 0.0, 12, 0.4, False),
         m.Correction(1, 2, "", 0.01, -0.02, 5, (4, 5, 6), (-3, 0, 2), (0.2, 0.5, 0.3), 0.004),
+        m.Correction(1, 2, "", 0.01, -0.02, 5, (4, 5, 6), (-3, 0, 2), (0.2, 0.5, 0.3), 0.004, 5.2, 1.0, -2.0, 0.5),
         m.PlannerState(1, 2, "", "repeating", "lab", "", 5, 100),
+        m.PlannerSetup(1, 2, "", "/routes/lab", "ab" * 32, "[planner]\nspeed_mps = 0.35\n"),
         m.Ping(1, 2, "", b"xx"),
         m.Pong(1, 2, "", 1, 2),
         m.ProcessStatus(0, 1, "", "planner", "planner", "abcd1234", 42, "host", 0, "running",
                         {"received": 3}, {"route": "lab"}),
         m.ServiceReply(0, 1, "", True, "ok", {"active": "smc"}),
+        m.LogRecord(3, 4, "", "WARNING", "retrace.bus", "planner/repeat", "rejected a message"),
     ]
 
 

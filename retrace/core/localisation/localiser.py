@@ -3,11 +3,11 @@
 State: the transform A (taught frame → odometry frame), the current segment of the taught path
 and the reference's progress. On each image the query is matched against the 2·K_s+3
 keyframes around the next goal; Dall'Osto et al.'s heading correction rotates the path about the
-robot and their along-path correction slides it along its tangent (reference §7.5), both as an
+robot and their along-path correction slides it along its tangent (docs/visual-planner.md §7.5), both as an
 update of A, so they persist for the rest of the route. A short sequence of frames, aligned by
 odometry, votes for the matched keyframe; when that vote is confident and disagrees with the
 belief by more than a keyframe, progress is pulled towards it (relocalisation). Global
-localisation against all keyframes picks the start (reference §7.2). ``lost`` when images stop
+localisation against all keyframes picks the start (docs/visual-planner.md §7.2). ``lost`` when images stop
 matching, the camera stops, or the robot is too far from the path.
 A frame is judged where odometry had the robot at the frame's stamp (interpolated from the last
 odometry messages), not at the newest odometry: a camera's latency, or a frame that crosses a
@@ -92,6 +92,7 @@ class RepeatLocaliser:
             maxlen=config.sequence_frames)
         self.recent_headings: collections.deque[float] = collections.deque(maxlen=config.sequence_frames)
         self.rejected: collections.Counter[str] = collections.Counter()
+        self.ignored = ""  # why the last frame gave no correction ("" if it did)
         self._held: ReferenceSample | None = None
         self.offset_noise = offset_filter.OffsetNoise(
             config.scene_depth_m, math.radians(config.image_noise_deg), config.skid_m_per_rt_s,
@@ -254,25 +255,34 @@ class RepeatLocaliser:
 
     # ------------------------------------------------------------------ images
     def on_image(self, stamp_ns: int, image: np.ndarray) -> CorrectionResult | None:
-        """Use one preprocessed camera frame; the correction made (None if none was possible)."""
+        """Use one preprocessed camera frame; the correction made (None if none was possible:
+        ``ignored`` then says why)."""
+        self.ignored = ""
         if self.image_stamp_ns is not None and stamp_ns <= self.image_stamp_ns:
             self.rejected["image_out_of_order"] += 1
+            self.ignored = "out of order"
             return None
         if image.shape != (self.bank.height, self.bank.width) or not np.all(np.isfinite(image)):
             self.rejected["image_bad_shape"] += 1
+            self.ignored = "bad shape"
             return None
         self.frame_interval_s = 0.0 if self.image_stamp_ns is None else (stamp_ns - self.image_stamp_ns) * 1e-9
         self.image_stamp_ns = stamp_ns
         if self.odom is None or self.state == FINISHED:
+            self.ignored = "no odometry yet" if self.odom is None else "route finished"
             return None
         if self.state == IDLE:
-            return self._start(stamp_ns, image)
+            result = self._start(stamp_ns, image)
+            if result is None:
+                self.ignored = self.reason
+            return result
         if self.state == LOST and not self.reason.startswith(("camera", "images")):
+            self.ignored = f"lost: {self.reason}"
             return None
         return self._correct(stamp_ns, image)
 
     def _start(self, stamp_ns: int, image: np.ndarray) -> CorrectionResult | None:
-        """Global localisation (reference §7.2) or start at keyframe 0."""
+        """Global localisation (docs/visual-planner.md §7.2) or start at keyframe 0."""
         indices = np.arange(self.count)
         offsets, rhos = self._match(image, indices)
         if self.config.global_localisation:
@@ -352,8 +362,8 @@ class RepeatLocaliser:
         if best < cfg.correction_min_correlation:
             self.rejected["correction_weak_match"] += 1
         elif self.state == REPEATING and not turning:
-            # Gains act per frame (reference §7.5); with gain_rate_hz they are per frame at that rate,
-            # so a slower camera corrects as fast per second (reference §11 item 8).
+            # Gains act per frame (docs/visual-planner.md §7.5); with gain_rate_hz they are per frame at that rate,
+            # so a slower camera corrects as fast per second (docs/visual-planner.md §11 item 8).
             rate = 1.0 if cfg.gain_rate_hz <= 0 else min(3.0, self.frame_interval_s * cfg.gain_rate_hz)
             by_index = {int(j): float(r) for j, r in zip(indices, rhos, strict=True)}
             k_prev, k_next = n - 1 - lo, n - lo
@@ -400,7 +410,7 @@ class RepeatLocaliser:
         """Rotate the path about the robot by rc (CCW), slide it back by ``forward_m`` and right by ``left_m``.
 
         In the taught frame the robot turns by −rc, moves ``forward_m`` along the segment's direction
-        of travel (the goal ahead comes nearer, reference §7.5 (c)) and ``left_m`` to its left.
+        of travel (the goal ahead comes nearer, docs/visual-planner.md §7.5 (c)) and ``left_m`` to its left.
         """
         x, y, yaw = self._taught_pose()
         i = self.segment

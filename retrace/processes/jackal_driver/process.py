@@ -8,8 +8,13 @@ The only process that touches the motors, so the last software line of safety:
   (not ramped); recovery ramps up again under the acceleration limits. The loop checks every
   5 ms and trips 15 ms early, so the zero is on the wire within ``--watchdog-s`` of the last
   command's receipt.
-* Commands must be fresh: per source, seq must increase; a source whose seq falls back to 1 or
-  that was quiet for at least the watchdog time is taken as restarted (drive.CommandGate).
+* Commands must be fresh: stamped within ``--max-command-age-s`` before the robot's clock (and
+  not ``--max-command-ahead-s`` after it); per source, seq must increase; a source whose seq falls
+  back to 1 or that was quiet for at least the watchdog time is taken as restarted
+  (drive.CommandGate). Refused commands are counted and logged.
+* Under ``--sim-time`` odometry is stamped with the MCU's Feedback stamp (the emulated MCU runs on
+  sim time) and each accepted command goes out at once, its stamp reported on ``sim/pace``, so a
+  lockstep simulator steps only once the command answering its odometry is on the wire.
 * An md5 mismatch on ``cmd_drive`` or ``feedback`` means no Drive is ever sent; a mismatched
   ``status`` or ``imu/data_raw`` is not decoded. Until the MCU has announced ``status`` (and the
   IMU, with ``--heading imu``) topics are requested again, and while no Status (IMU sample) is
@@ -25,6 +30,7 @@ import collections
 import contextlib
 import logging
 import math
+import os
 import select
 import threading
 import time
@@ -33,6 +39,7 @@ import serial
 
 from retrace import messages
 from retrace.bus import keys
+from retrace.core.freshness import stamp_problem
 from retrace.core.ssmr import Limits
 from retrace.jackal import jackal_messages as jm
 from retrace.jackal import rosserial
@@ -40,8 +47,11 @@ from retrace.jackal.drive import CommandGate, TwistLimiter, wheel_targets
 from retrace.jackal.host_session import REFUSED, HostSession, SessionConfig
 from retrace.jackal.kinematics import MAX_SPEED_MPS, MAX_YAW_RATE_RADPS, wheel_speeds_from_twist
 from retrace.jackal.odometry import WheelOdometer
-from retrace.runtime.arguments import ArgumentParser, float_up_to, positive_float, positive_int
+from retrace.runtime.arguments import ArgumentParser, float_up_to, non_negative_float, positive_float, positive_int
+from retrace.runtime.help_text import plain
+from retrace.runtime.pace import PaceReporter
 from retrace.runtime.process import ProcessRuntime, add_process_arguments
+from retrace.sim.pacing import SIMULATOR
 
 KIND = "jackal_driver"
 CHECK_PERIOD_S = 0.005  # watchdog and port poll granularity
@@ -60,7 +70,7 @@ SHOWN_COUNTERS = ("checksum_errors", "resyncs", "decode_errors", "unknown_topic_
 
 def build_parser() -> argparse.ArgumentParser:
     """Command-line options of the driver."""
-    parser = ArgumentParser(prog="retrace jackal-driver", description=__doc__,
+    parser = ArgumentParser(prog="retrace jackal-driver", description=plain(__doc__),
                             formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--port", required=True,
                         help="serial device of the MCU: /dev/jackal on the robot, a pty in tests")
@@ -80,6 +90,13 @@ def build_parser() -> argparse.ArgumentParser:
                         help="re-handshake when no time request or TopicInfo arrived for this long (s)")
     parser.add_argument("--reopen-s", type=positive_float, default=2.0,
                         help="retry opening a missing port this often (s)")
+    parser.add_argument("--max-command-age-s", type=positive_float, default=0.2,
+                        help="refuse a command stamped longer than this before the robot's clock (s)")
+    parser.add_argument("--max-command-ahead-s", type=non_negative_float, default=0.05,
+                        help="refuse a command stamped longer than this after the robot's clock (s)")
+    parser.add_argument("--odom-stamp", choices=["auto", "mcu", "arrival"], default="auto",
+                        help="stamp odometry with the MCU's Feedback stamp or the time it arrived "
+                             "(default auto: the MCU's under --sim-time, arrival otherwise)")
     parser.add_argument("--heading", choices=["wheels", "imu"], default="wheels",
                         help="odometry heading from the wheels, or integrated from the MCU's "
                              "imu/data_raw yaw rate (as the stock odometry/filtered; falls back to the "
@@ -116,7 +133,15 @@ class JackalDriver:
         self.counters = runtime.counters
         self.sim_time = bool(args.sim_time)
         self.period_s = 1.0 / args.drive_rate_hz
-        self.gate = CommandGate(args.watchdog_s, check_period_s=WATCHDOG_MARGIN_S)
+        self.gate = CommandGate(args.watchdog_s, check_period_s=WATCHDOG_MARGIN_S, wall_watchdog=not self.sim_time)
+        self.max_age_ns = round(args.max_command_age_s * 1e9)
+        self.max_ahead_ns = round(args.max_command_ahead_s * 1e9)
+        self.mcu_stamps = args.odom_stamp == "mcu" or (args.odom_stamp == "auto" and self.sim_time)
+        self.pace = PaceReporter(runtime, upstream=SIMULATOR, announce=False)  # joins once the MCU answers
+        self._fresh: messages.VelocityCommand | None = None  # sim time: accepted, not yet written
+        self._last_command_stamp_ns: int | None = None
+        self._wake_r, self._wake_w = os.pipe()  # an accepted command wakes the serial loop
+        os.set_blocking(self._wake_w, False)
         self.gate_lock = threading.Lock()
         self.limiter = TwistLimiter(Limits(args.max_speed_mps, args.max_yaw_rate_radps,
                                            args.max_accel_mps2, args.max_yaw_accel_radps2))
@@ -140,6 +165,7 @@ class JackalDriver:
         self._next_status_s = 0.0
         self._next_wifi_s = 0.0
         self._was_synced = False
+        self._latched = False  # the odometer was latched for the current session
         self.odom_pub = runtime.bus.publisher(keys.ODOM, messages.WheelOdometry)
         self.status_pub = runtime.bus.publisher(keys.STATUS, messages.RobotStatus)
         runtime.bus.subscribe(keys.CMD_VEL, messages.VelocityCommand, self.on_command)
@@ -155,10 +181,22 @@ class JackalDriver:
     # ---------------------------------------------------------------- commands (Zenoh thread)
     def on_command(self, command: messages.VelocityCommand) -> None:
         wall = time.monotonic()
+        problem = stamp_problem(command.stamp_ns, self.runtime.now_ns(), self.max_age_ns, self.max_ahead_ns)
+        if problem is not None:
+            counter, why = problem
+            self.counters.add(f"{counter}_commands_refused")
+            self.counters.add("rejected_commands")
+            self.warn.warning(counter, "refused a command from %r: %s", command.source, why)
+            return
         with self.gate_lock:
             reason = self.gate.offer(command, self.clock_s() if self.sim_time else wall, wall)
+            if reason is None and self.sim_time:
+                self._fresh = command
         if reason is None:
             self.counters.add("accepted_commands")
+            if self.sim_time:
+                with contextlib.suppress(OSError):
+                    os.write(self._wake_w, b"c")
         else:
             self.counters.add("rejected_commands")
             self.warn.warning("command", "rejected a command: %s", reason)
@@ -224,13 +262,17 @@ class JackalDriver:
             wait = CHECK_PERIOD_S
             if not self.sim_time:
                 wait = min(wait, max(0.0, self._last_drive_wall_s + self.period_s - now))
-            ready, _, _ = select.select([port.fileno()], [], [], wait)
+            ready, _, _ = select.select([port.fileno(), self._wake_r], [], [], wait)
             now = time.monotonic()
-            if ready:
+            if self._wake_r in ready:
+                with contextlib.suppress(OSError):
+                    os.read(self._wake_r, 4096)
+            if port.fileno() in ready:
                 data = port.read(4096)
                 if data:
                     self._on_bytes(data, now)
             self._write_all(self.session.poll(now, self.clock_s() if self.sim_time else now))
+            self._drive_fresh_command(now)
             self._drive(now)
             self._housekeeping(now)
 
@@ -254,6 +296,10 @@ class JackalDriver:
         clock = self.clock_s() if self.sim_time else now
         for frame in self.parser.feed(data):
             reaction = self.session.on_frame(frame, now, self.runtime.now_ns(), clock)
+            if self.session.synced != self._latched:  # a session starts: odometry from zero, before its
+                self._latched = self.session.synced  # first Feedback, wherever that falls in the bytes read
+                if self._latched:
+                    self.odometer.relatch()
             self._write_all(reaction.writes)
             if reaction.error:
                 self.warn.warning("decode", "dropped a malformed payload: %s", reaction.error)
@@ -277,7 +323,7 @@ class JackalDriver:
                               self.parser.counts["garbage_bytes"])
 
     def _on_feedback(self, feedback: jm.Feedback) -> None:
-        stamp_ns = self.runtime.now_ns()
+        stamp_ns = feedback.header.stamp.to_ns() if self.mcu_stamps else self.runtime.now_ns()
         self._feedback = feedback
         jumps = self.odometer.jumps
         rejected = self.odometer.rejected_samples
@@ -323,6 +369,8 @@ class JackalDriver:
         if hold_zero:
             self.limiter.reset()
             vx = omega = 0.0
+        elif self.sim_time:  # commands step the limiter as they come (_drive_fresh_command); repeat it
+            vx, omega = self.limiter.vx_mps, self.limiter.omega_radps
         else:
             vx, omega = self.limiter.step(out.vx_mps, out.omega_radps, dt)
         left, right = wheel_targets(vx, omega)
@@ -340,6 +388,34 @@ class JackalDriver:
             self._last_drive_wall_s = now
         self._last_drive_clock_s = clock
 
+    def _drive_fresh_command(self, now: float) -> None:
+        """Sim time: write the newest accepted command at once, the limiter stepped by the time
+        between command stamps (not by when it happened to be written), and report its stamp."""
+        with self.gate_lock:
+            command, self._fresh = self._fresh, None
+            out = self.gate.output(self.clock_s(), now) if command is not None else None
+        if command is None or out is None:
+            return
+        estop = self._status is not None and self._status.driver_external_stop_stopped
+        previous = self._last_command_stamp_ns
+        self._last_command_stamp_ns = command.stamp_ns
+        if out.tripped or estop:
+            self.limiter.reset()
+            vx = omega = 0.0
+        else:
+            dt = self.period_s if previous is None else (command.stamp_ns - previous) * 1e-9
+            vx, omega = self.limiter.step(command.vx_mps, command.omega_radps, dt if dt > 0 else self.period_s)
+        left, right = wheel_targets(vx, omega)
+        if not (math.isfinite(left) and math.isfinite(right)):
+            left = right = 0.0
+        if self.port is not None:
+            frame = self.session.drive_frame(left, right)
+            if frame is not None:
+                self._write_all([frame])
+                self.counters.add("drive_frames")
+        self._last_drive_clock_s = self.clock_s()
+        self.pace.update(handled_ns=command.stamp_ns)
+
     def _housekeeping(self, now: float) -> None:
         synced = self.session.synced
         if synced != self._was_synced:
@@ -349,7 +425,7 @@ class JackalDriver:
                               self.session.subscribers["cmd_drive"].topic_id,
                               self.session.publishers["feedback"].topic_id,
                               getattr(self.session.publishers.get("status"), "topic_id", None))
-                self.odometer.relatch()
+                self.pace.announce()
             else:
                 self.log.warning("session down (%s)", self.session.state)
                 self._status_clock_s = self._imu_clock_s = None  # what the next session says counts
@@ -438,6 +514,9 @@ class JackalDriver:
 
     def _shutdown(self) -> None:
         """Leave the wheels at zero: a few zero Drives, then close the port."""
+        for fd in (self._wake_r, self._wake_w):
+            with contextlib.suppress(OSError):
+                os.close(fd)
         if self.port is not None:
             frame = self.session.drive_frame(0.0, 0.0)
             for _ in range(3):

@@ -13,6 +13,7 @@ import time
 from retrace.jackal.emulator import EmulatorConfig, McuEmulator
 from retrace.jackal.wheel_model import FirstOrderWheels
 from retrace.runtime.arguments import ArgumentParser, finite_float, non_negative_float, positive_float
+from retrace.runtime.help_text import plain
 from retrace.runtime.process import ProcessRuntime, add_process_arguments
 
 KIND = "mcu_emulator"
@@ -20,7 +21,7 @@ KIND = "mcu_emulator"
 
 def build_parser() -> argparse.ArgumentParser:
     """Command-line options of the emulator."""
-    parser = ArgumentParser(prog="retrace mcu-emulator", description=__doc__,
+    parser = ArgumentParser(prog="retrace mcu-emulator", description=plain(__doc__),
                             formatter_class=argparse.RawDescriptionHelpFormatter)
     defaults = EmulatorConfig()
     parser.add_argument("--link", default=None, help="create a symlink to the pty here (e.g. /tmp/jackal)")

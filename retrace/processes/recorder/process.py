@@ -29,6 +29,8 @@ from retrace.runtime.arguments import (
     output_path,
     positive_float,
 )
+from retrace.runtime.help_text import plain
+from retrace.runtime.pace import PaceReporter
 from retrace.runtime.process import ProcessRuntime, add_process_arguments
 
 DEFAULT_DIRECTORY = Path("recordings")
@@ -36,10 +38,11 @@ DEFAULT_DIRECTORY = Path("recordings")
 
 def build_parser() -> argparse.ArgumentParser:
     """Command-line options of the recorder."""
-    parser = ArgumentParser(prog="retrace record", description=__doc__,
+    parser = ArgumentParser(prog="retrace record", description=plain(__doc__),
                             formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("keys", nargs="*", metavar="KEY", type=key_expression,
-                        help="key expressions relative to retrace/<robot>/ (default: ** = everything)")
+                        help="key expressions relative to retrace/<robot>/ (default: everything, the processes' "
+                             "log lines on @log/** included)")
     parser.add_argument("-o", "--output", default=None, metavar="FILE.mcap", type=output_path,
                         help="output file (default: recordings/<robot>-<date>-<time>.mcap)")
     parser.add_argument("--chunk-mb", type=positive_float, default=DEFAULT_CHUNK_BYTES / 2**20,
@@ -158,10 +161,11 @@ def main(argv: list[str] | None = None) -> int:
 
     thread = threading.Thread(target=write_loop, name="mcap-writer", daemon=True)
     thread.start()
-    keys = args.keys or ["**"]
+    keys = args.keys or ["**", runtime.keys.all_logs]  # the processes' log lines too
     for key in keys:
         runtime.bus.subscribe_raw(key if key.startswith("retrace/") else runtime.keys.data(key), on_sample)
     runtime.info.update({"output": str(output), "keys": " ".join(keys)})
+    PaceReporter(runtime)  # a lockstep simulator starts once it records, so nothing is missed
     runtime.state = "recording"
     started = time.monotonic()
     log.info("recording %s into %s", ", ".join(keys), writer.part)
