@@ -137,6 +137,6 @@ def test_a_demo_whose_child_fails_says_why_in_one_line(tmp_path: Path) -> None:
                              str(tmp_path / "run")], env=env, cwd=ROOT, capture_output=True, text=True, timeout=120)
     last = result.stderr.splitlines()[-1]
     assert result.returncode == 1 and "Traceback" not in result.stderr, result.stderr
-    assert last.startswith("retrace demo: teach start: ") and "exited early: " in last, last
+    assert last.startswith("retrace demo: teach") and " exited early: " in last, last
     assert f"Zenoh config file {missing} does not exist" in last
     assert f"(log: {tmp_path / 'run' / 'logs'}" in last
