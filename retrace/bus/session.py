@@ -15,6 +15,7 @@ import logging
 import os
 import threading
 import time
+import weakref
 from collections.abc import Callable
 from typing import Any, Generic, TypeVar
 
@@ -133,6 +134,7 @@ class Bus:
         self.declared: dict[str, set[str]] = {"publishes": set(), "subscribes": set()}
         self._reject_log_at: dict[str, float] = {}
         self._closed = False
+        _OPEN.add(self)
 
     # ---------------------------------------------------------------- publish / subscribe
     def publisher(
@@ -323,6 +325,7 @@ class Bus:
         if self._closed:
             return
         self._closed = True
+        _OPEN.discard(self)
         self._keep.clear()
         try:
             self.session.close()
@@ -334,6 +337,17 @@ class Bus:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+#: Every bus not closed yet. A session left open keeps the interpreter waiting for Zenoh's
+#: callback threads at exit, for ever: :func:`close_all` is the last thing a command does.
+_OPEN: weakref.WeakSet[Bus] = weakref.WeakSet()
+
+
+def close_all() -> None:
+    """Close every bus still open (a command that failed half-way must not hang at exit)."""
+    for bus in list(_OPEN):
+        bus.close()
 
 
 def _open_session(config: BusConfig) -> zenoh.Session:
@@ -359,4 +373,4 @@ def _open_session(config: BusConfig) -> zenoh.Session:
             dataclasses.replace(config, connect=(*config.connect, rendezvous))))
 
 
-__all__ = ["DEFAULT_LEASE_MS", "DEFAULT_RENDEZVOUS", "Bus", "Counters", "Latest", "Publisher"]
+__all__ = ["DEFAULT_LEASE_MS", "DEFAULT_RENDEZVOUS", "Bus", "Counters", "Latest", "Publisher", "close_all"]

@@ -8,13 +8,14 @@ import logging
 import os
 
 from retrace.bus.session import Bus
-from retrace.runtime.process import DEFAULT_ROBOT, bus_config_from_args
+from retrace.runtime.arguments import namespace
+from retrace.runtime.process import DEFAULT_ROBOT, bus_config_from_args, open_bus
 
 
 def add_client_arguments(parser: argparse.ArgumentParser) -> None:
     """Namespace and Zenoh endpoint options shared by every tool."""
     group = parser.add_argument_group("bus")
-    group.add_argument("--robot", default=os.environ.get("RETRACE_ROBOT", DEFAULT_ROBOT),
+    group.add_argument("--robot", default=os.environ.get("RETRACE_ROBOT", DEFAULT_ROBOT), type=namespace,
                        help="robot namespace (env RETRACE_ROBOT)")
     group.add_argument("--connect", action="append", default=[], metavar="ENDPOINT",
                        help="Zenoh endpoint to connect to (repeatable)")
@@ -31,4 +32,4 @@ def open_client_bus(args: argparse.Namespace) -> Bus:
                         format="%(levelname)s %(name)s: %(message)s")
     # A tool joins the host's rendezvous but never holds it: a launcher starting while a tool runs
     # would otherwise be left off it, and every later tool on that host an island.
-    return Bus(args.robot, dataclasses.replace(bus_config_from_args(args), hold_rendezvous=False))
+    return open_bus(args.robot, dataclasses.replace(bus_config_from_args(args), hold_rendezvous=False), "retrace")

@@ -18,13 +18,14 @@ import sys
 from pathlib import Path
 
 from retrace.recording.reader import NotMcapError
+from retrace.runtime.arguments import ArgumentParser
 from retrace.runtime.help_text import plain
 
 
 def build_parser() -> argparse.ArgumentParser:
     """Options of ``retrace export``."""
-    parser = argparse.ArgumentParser(prog="retrace export", description=plain(__doc__),
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = ArgumentParser(prog="retrace export", description=plain(__doc__),
+                            formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("file", metavar="REC", help="recording (MCAP, msgpack messages)")
     kind = parser.add_mutually_exclusive_group(required=True)
     kind.add_argument("--foxglove", action="store_true", help="export in Foxglove schemas (one MCAP file)")

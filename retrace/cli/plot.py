@@ -15,13 +15,14 @@ import sys
 from pathlib import Path
 
 from retrace.recording.reader import NotMcapError
+from retrace.runtime.arguments import ArgumentParser
 from retrace.runtime.help_text import plain
 
 
 def build_parser() -> argparse.ArgumentParser:
     """Options of ``retrace plot``."""
-    parser = argparse.ArgumentParser(prog="retrace plot", description=plain(__doc__),
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = ArgumentParser(prog="retrace plot", description=plain(__doc__),
+                            formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("file", help="recording of a repeat (MCAP)")
     parser.add_argument("--teach", default=None, metavar="FILE",
                         help="the teach run's recording, for the taught path (default: teach.mcap beside FILE)")

@@ -30,6 +30,8 @@ from collections.abc import Callable
 from retrace import messages
 from retrace.bus.session import Bus, Publisher
 from retrace.cli.client import add_client_arguments, open_client_bus
+from retrace.jackal.kinematics import MAX_SPEED_MPS, MAX_YAW_RATE_RADPS
+from retrace.runtime.arguments import ArgumentParser, float_up_to, positive_float
 from retrace.runtime.help_text import plain
 from retrace.runtime.robot_clock import RobotClock
 from retrace.teleop.keyboard import HELP, TeleopCommand, apply_key, split_keys
@@ -42,13 +44,15 @@ __all__ = ["TeleopCommand", "apply_key", "build_parser", "main"]
 
 def build_parser() -> argparse.ArgumentParser:
     """Options of ``retrace teleop``."""
-    parser = argparse.ArgumentParser(prog="retrace teleop", description=plain(__doc__),
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = ArgumentParser(prog="retrace teleop", description=plain(__doc__),
+                            formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--stream", default="cmd_vel", help="stream to publish on (default cmd_vel)")
-    parser.add_argument("--speed-step", type=float, default=0.05, help="m/s per w/s press (default 0.05)")
-    parser.add_argument("--turn-step", type=float, default=0.1, help="rad/s per a/d press (default 0.1)")
-    parser.add_argument("--max-speed", type=float, default=0.6, help="largest speed, m/s (default 0.6)")
-    parser.add_argument("--max-turn", type=float, default=1.5, help="largest turn rate, rad/s (default 1.5)")
+    parser.add_argument("--speed-step", type=positive_float, default=0.05, help="m/s per w/s press (default 0.05)")
+    parser.add_argument("--turn-step", type=positive_float, default=0.1, help="rad/s per a/d press (default 0.1)")
+    parser.add_argument("--max-speed", type=float_up_to(MAX_SPEED_MPS, "m/s"), default=0.6,
+                        help="largest speed, m/s (default 0.6)")
+    parser.add_argument("--max-turn", type=float_up_to(MAX_YAW_RATE_RADPS, "rad/s"), default=1.5,
+                        help="largest turn rate, rad/s (default 1.5)")
     parser.add_argument("--gamepad", nargs="?", const="auto", default=None, metavar="DEVICE",
                         help="drive with a gamepad (the first one found, or this /dev/input/event device)")
     parser.add_argument("--sim-time", action="store_true", default=os.environ.get("RETRACE_SIM_TIME") == "1",

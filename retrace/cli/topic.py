@@ -26,13 +26,14 @@ from retrace import messages
 from retrace.bus.session import Bus
 from retrace.bus.traffic import Rate, TrafficSummary, TrafficWindow
 from retrace.cli.client import add_client_arguments, open_client_bus
+from retrace.runtime.arguments import ArgumentParser
 from retrace.runtime.help_text import plain
 
 
 def build_parser() -> argparse.ArgumentParser:
     """Options of ``retrace topic``."""
-    parser = argparse.ArgumentParser(prog="retrace topic", description=plain(__doc__),
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = ArgumentParser(prog="retrace topic", description=plain(__doc__),
+                            formatter_class=argparse.RawDescriptionHelpFormatter)
     add_client_arguments(parser)
     sub = parser.add_subparsers(dest="action", required=True)
     listing = sub.add_parser("list", help="every key with traffic: type, rate, size, publishers")

@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import logging
 import os
+import re
 import signal
 import socket
 import threading
@@ -17,22 +18,30 @@ import time
 from collections.abc import Callable
 from types import FrameType
 
+import zenoh
+
 from retrace import messages
 from retrace.bus import keys as keymod
 from retrace.bus.config import BusConfig
 from retrace.bus.session import Bus
+from retrace.runtime.arguments import namespace
 from retrace.runtime.clock import BusClock, Clock, WallClock
 from retrace.runtime.log_stream import BusLogHandler
 
 DEFAULT_ROBOT = "jackal"
+_RUST_SOURCE = re.compile(r" at /\S+\.rs:\d+\.?")
+#: After SIGINT/SIGTERM a process that has not ended within this long is ended at once (a
+#: recorder draining a full queue takes a few seconds); after a second signal, within HURRIED_EXIT_S.
+ORDERLY_EXIT_S = 30.0
+HURRIED_EXIT_S = 3.0
 
 
 def add_process_arguments(parser: argparse.ArgumentParser, default_name: str | None = None) -> None:
     """Options every process takes: namespace, instance name, Zenoh endpoints, clock, logging."""
     group = parser.add_argument_group("bus and runtime")
-    group.add_argument("--robot", default=os.environ.get("RETRACE_ROBOT", DEFAULT_ROBOT),
+    group.add_argument("--robot", default=os.environ.get("RETRACE_ROBOT", DEFAULT_ROBOT), type=namespace,
                        help="robot namespace: keys live under retrace/<robot>/ (env RETRACE_ROBOT)")
-    group.add_argument("--name", default=default_name,
+    group.add_argument("--name", default=default_name, type=namespace,
                        help="instance name shown by `retrace status` (default: the process kind)")
     group.add_argument("--connect", action="append", default=[], metavar="ENDPOINT",
                        help="Zenoh endpoint to connect to, e.g. tcp/192.168.1.10:7447 (repeatable)")
@@ -57,6 +66,17 @@ def bus_config_from_args(args: argparse.Namespace) -> BusConfig:
     )
 
 
+def open_bus(robot: str, config: BusConfig, who: str, lossless: bool = False) -> Bus:
+    """A Bus, or exit with one line naming why the session could not open (a config file that
+    is missing or malformed, an endpoint that is wrong or taken)."""
+    try:
+        return Bus(robot, config, lossless=lossless)
+    except (OSError, zenoh.ZError) as exc:
+        text = _RUST_SOURCE.sub("", str(exc)).strip()  # Zenoh appends where in its sources it failed
+        reason = text.splitlines()[0] if text else type(exc).__name__
+        raise SystemExit(f"{who}: cannot join the Zenoh network: {reason}") from None
+
+
 def setup_logging(level: str, name: str) -> None:
     """One log line format for every process: time, process name, level, message."""
     logging.basicConfig(
@@ -74,10 +94,15 @@ class ProcessRuntime:
         setup_logging(args.log_level, f"{self.kind}/{self.name}")
         self.log = logging.getLogger(f"retrace.{self.kind}")
         self.stop_event = threading.Event()
+        #: Set by a second SIGINT/SIGTERM: whatever this process is still stopping, kill it now.
+        self.hurry = threading.Event()
+        self.signals_received = 0
+        self.closed = False
         self.state = "starting"
         self.info: dict[str, str] = {}
         self.started_ns = time.time_ns()
-        self.bus = Bus(args.robot, bus_config_from_args(args), lossless=bool(args.sim_time))
+        self.bus = open_bus(args.robot, bus_config_from_args(args), f"retrace {kind}",
+                            lossless=bool(args.sim_time))
         self.keys = self.bus.keys
         self.counters = self.bus.counters
         self.sim_time = bool(args.sim_time)
@@ -98,14 +123,30 @@ class ProcessRuntime:
             return
 
         def stop(signum: int) -> None:
-            self.log.info("%s received: stopping", signal.Signals(signum).name)
+            if self.signals_received > 1:
+                self.log.info("%s received again: stopping now", signal.Signals(signum).name)
+                self.hurry.set()
+                deadline_s = HURRIED_EXIT_S
+            else:
+                self.log.info("%s received: stopping", signal.Signals(signum).name)
+                deadline_s = ORDERLY_EXIT_S
             self.stop_event.set()
+            # A process asked to stop always ends, even if its stopping hangs (a Zenoh session
+            # that does not close keeps the interpreter waiting for its threads for ever).
+            time.sleep(deadline_s)
+            if self.closed and threading.main_thread().is_alive():
+                return  # stopped, and the caller carries on (a test running the runtime in-process)
+            # straight to stderr: a logging handler's lock may be held by the hung thread
+            os.write(2, f"{self.kind}/{self.name}: still running {deadline_s:.0f} s after "
+                        f"{signal.Signals(signum).name}: exiting now\n".encode())
+            os._exit(128 + signum)
 
         def on_signal(signum: int, _frame: FrameType | None) -> None:
             # The handler runs on the main thread between two bytecodes, possibly inside
             # stop_event.wait() with the event's lock (not reentrant) held: Event.set() here
             # would wait for that lock for ever (a simulator hung on SIGTERM that way). A thread
             # takes the lock once the main thread has let go of it.
+            self.signals_received += 1
             threading.Thread(target=stop, args=(signum,), name="signal-stop", daemon=True).start()
 
         signal.signal(signal.SIGINT, on_signal)
@@ -148,12 +189,5 @@ class ProcessRuntime:
         self.log.info("stopped")
         logging.getLogger().removeHandler(self._log_handler)
         self.bus.close()
+        self.closed = True
 
-
-def exit_on_sigterm() -> None:
-    """Make SIGTERM raise SystemExit in the main thread, so ``finally`` blocks stop children."""
-
-    def on_sigterm(signum: int, _frame: FrameType | None) -> None:
-        raise SystemExit(128 + signum)
-
-    signal.signal(signal.SIGTERM, on_sigterm)

@@ -29,8 +29,9 @@ from retrace import messages
 from retrace.bus import keys
 from retrace.core.planner_config import CameraSettings, ConfigError
 from retrace.processes.camera.encoding import FrameError, encode_frame, to_size
-from retrace.processes.camera.latency import FrameDelay
+from retrace.processes.camera.latency import MAX_LATENCY_MS, FrameDelay
 from retrace.processes.camera.sources import CaptureSource, FolderSource, FrameSource, SimSource, parse_source
+from retrace.runtime.arguments import ArgumentParser, float_in, int_in, positive_float, positive_int
 from retrace.runtime.help_text import plain
 from retrace.runtime.pace import PaceReporter
 from retrace.runtime.process import ProcessRuntime, add_process_arguments
@@ -40,19 +41,19 @@ from retrace.sim.schedule import GROUND_TRUTH_PERIOD_NS, first_frame_index, fram
 from retrace.sim.world import WorldError, load_world
 
 #: Largest --latency-ms accepted (a camera slower than this is broken, not late).
-MAX_LATENCY_MS = 1000.0
 
 
 def build_parser() -> argparse.ArgumentParser:
     """Command-line options of the camera process."""
-    parser = argparse.ArgumentParser(prog="retrace camera", description=plain(__doc__),
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = ArgumentParser(prog="retrace camera", description=plain(__doc__),
+                            formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--source", default="sim", help="sim, device:N, folder:PATH or video:PATH (default sim)")
-    parser.add_argument("--width", type=int, default=115, help="output width in px (default 115)")
-    parser.add_argument("--height", type=int, default=44, help="output height in px (default 44)")
-    parser.add_argument("--rate-hz", type=float, default=10.0, help="frames per second of the clock (default 10)")
+    parser.add_argument("--width", type=positive_int, default=115, help="output width in px (default 115)")
+    parser.add_argument("--height", type=positive_int, default=44, help="output height in px (default 44)")
+    parser.add_argument("--rate-hz", type=positive_float, default=10.0,
+                        help="frames per second of the clock (default 10)")
     parser.add_argument("--encoding", choices=["mono8", "bgr8", "jpeg"], default="mono8")
-    parser.add_argument("--jpeg-quality", type=int, default=90)
+    parser.add_argument("--jpeg-quality", type=int_in(1, 100), default=90)
     parser.add_argument("--loop", action="store_true", help="folder/video: start again at the end")
     settings = parser.add_argument_group("what the planner should use of the frames (sent with each frame, "
                                          "stored with a taught route)")
@@ -63,14 +64,14 @@ def build_parser() -> argparse.ArgumentParser:
     settings.add_argument("--fov-deg", type=float, default=None, metavar="DEGREES",
                           help="horizontal field of view (default: 75 for the simulated camera; not sent otherwise, "
                                "and the planner's fov_deg stands)")
-    parser.add_argument("--latency-ms", type=float, default=0.0,
+    parser.add_argument("--latency-ms", type=float_in(0.0, MAX_LATENCY_MS, "ms"), default=0.0,
                         help="capture-to-read delay of the camera: real frames are stamped this much before "
                              "they are read, simulated ones published this much after their pose (default 0)")
     sim = parser.add_argument_group("sim source")
     sim.add_argument("--world", default=None, metavar="FILE", help="world TOML file (default: built-in)")
     sim.add_argument("--appearance-seed", type=int, default=None,
                      help="appearance change of this run (lighting, noise, passers-by); default: none")
-    sim.add_argument("--oversample", type=int, default=4, help="supersampling factor (default 4)")
+    sim.add_argument("--oversample", type=positive_int, default=4, help="supersampling factor (default 4)")
     sim.add_argument("--projection", choices=["equal-angle", "pinhole"], default="equal-angle")
     add_process_arguments(parser, default_name="camera")
     return parser

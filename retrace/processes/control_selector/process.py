@@ -33,6 +33,7 @@ from retrace.bus import keys
 from retrace.bus.keys import parse_liveliness
 from retrace.core.freshness import stamp_problem
 from retrace.processes.controller.requests import request_params
+from retrace.runtime.arguments import ArgumentParser
 from retrace.runtime.help_text import plain
 from retrace.runtime.inputs import Inputs, QueuePolicy
 from retrace.runtime.pace import PaceReporter
@@ -47,7 +48,7 @@ MAX_CANDIDATES = 32
 
 def build_parser() -> argparse.ArgumentParser:
     """Command-line options of the control selector."""
-    parser = argparse.ArgumentParser(prog="retrace control-selector", description=plain(__doc__))
+    parser = ArgumentParser(prog="retrace control-selector", description=plain(__doc__))
     parser.add_argument("--fallback", action="append", default=[], metavar="NAME",
                         help="standby controller to fail over to, in order of preference (repeatable)")
     parser.add_argument("--initial", default="", metavar="NAME",

@@ -15,7 +15,10 @@ The only process that touches the motors, so the last software line of safety:
 * Under ``--sim-time`` odometry is stamped with the MCU's Feedback stamp (the emulated MCU runs on
   sim time) and each accepted command goes out at once, its stamp reported on ``sim/pace``, so a
   lockstep simulator steps only once the command answering its odometry is on the wire.
-* An md5 mismatch on ``cmd_drive`` or ``feedback`` means no Drive is ever sent.
+* An md5 mismatch on ``cmd_drive`` or ``feedback`` means no Drive is ever sent; a mismatched
+  ``status`` or ``imu/data_raw`` is not decoded. Until the MCU has announced ``status`` (and the
+  IMU, with ``--heading imu``) topics are requested again, and while no Status (IMU sample) is
+  fresh the fault ``no_status`` (``no_imu``) says so: an e-stop is only seen through Status.
 * Serial garbage, bad checksums and malformed payloads are counted, logged (rate-limited) and
   skipped; a silent MCU is re-handshaken and a vanished port reopened, without a restart.
 """
@@ -42,7 +45,9 @@ from retrace.jackal import jackal_messages as jm
 from retrace.jackal import rosserial
 from retrace.jackal.drive import CommandGate, TwistLimiter, wheel_targets
 from retrace.jackal.host_session import REFUSED, HostSession, SessionConfig
+from retrace.jackal.kinematics import MAX_SPEED_MPS, MAX_YAW_RATE_RADPS, wheel_speeds_from_twist
 from retrace.jackal.odometry import WheelOdometer
+from retrace.runtime.arguments import ArgumentParser, float_up_to, non_negative_float, positive_float, positive_int
 from retrace.runtime.help_text import plain
 from retrace.runtime.pace import PaceReporter
 from retrace.runtime.process import ProcessRuntime, add_process_arguments
@@ -55,33 +60,39 @@ CHECK_PERIOD_S = 0.005  # watchdog and port poll granularity
 WATCHDOG_MARGIN_S = 3 * CHECK_PERIOD_S
 STATUS_PERIOD_S = 1.0
 BATTERY_WARN_V = 24.0  # jackal_diagnostic_updater warning threshold
+#: Status comes at 1 Hz, imu/data_raw at 50 Hz: older than this (process clock) is no news.
+STATUS_TIMEOUT_S = 3.0
+IMU_TIMEOUT_S = 0.5
 SHOWN_COUNTERS = ("checksum_errors", "resyncs", "decode_errors", "unknown_topic_frames", "rejected_commands",
-                  "handshakes", "sessions_lost", "watchdog_trips", "encoder_jumps", "port_errors")
+                  "handshakes", "sessions_lost", "watchdog_trips", "encoder_jumps", "port_errors",
+                  "topic_rerequests")
 
 
 def build_parser() -> argparse.ArgumentParser:
     """Command-line options of the driver."""
-    parser = argparse.ArgumentParser(prog="retrace jackal-driver", description=plain(__doc__),
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = ArgumentParser(prog="retrace jackal-driver", description=plain(__doc__),
+                            formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--port", required=True,
                         help="serial device of the MCU: /dev/jackal on the robot, a pty in tests")
-    parser.add_argument("--baud", type=int, default=115200, help="baud rate (default 115200, 8N1)")
-    parser.add_argument("--watchdog-s", type=float, default=0.25,
+    parser.add_argument("--baud", type=positive_int, default=115200, help="baud rate (default 115200, 8N1)")
+    parser.add_argument("--watchdog-s", type=positive_float, default=0.25,
                         help="zero the wheels when no fresh command arrived for this long (s)")
-    parser.add_argument("--max-speed-mps", type=float, default=2.0, help="|v| limit (m/s)")
-    parser.add_argument("--max-yaw-rate-radps", type=float, default=4.0, help="|ω| limit (rad/s)")
-    parser.add_argument("--max-accel-mps2", type=float, default=20.0, help="|dv/dt| limit (m/s²)")
-    parser.add_argument("--max-yaw-accel-radps2", type=float, default=25.0, help="|dω/dt| limit (rad/s²)")
-    parser.add_argument("--drive-rate-hz", type=float, default=50.0, help="Drive stream rate (Hz)")
-    parser.add_argument("--silence-s", type=float, default=1.0,
+    parser.add_argument("--max-speed-mps", type=float_up_to(MAX_SPEED_MPS, "m/s"), default=MAX_SPEED_MPS,
+                        help=f"|v| limit (m/s, default and most {MAX_SPEED_MPS:g})")
+    parser.add_argument("--max-yaw-rate-radps", type=float_up_to(MAX_YAW_RATE_RADPS, "rad/s"),
+                        default=MAX_YAW_RATE_RADPS, help=f"|ω| limit (rad/s, default and most {MAX_YAW_RATE_RADPS:g})")
+    parser.add_argument("--max-accel-mps2", type=positive_float, default=20.0, help="|dv/dt| limit (m/s²)")
+    parser.add_argument("--max-yaw-accel-radps2", type=positive_float, default=25.0, help="|dω/dt| limit (rad/s²)")
+    parser.add_argument("--drive-rate-hz", type=positive_float, default=50.0, help="Drive stream rate (Hz)")
+    parser.add_argument("--silence-s", type=positive_float, default=1.0,
                         help="re-handshake when no Feedback arrived for this long (s)")
-    parser.add_argument("--sync-timeout-s", type=float, default=5.0,
+    parser.add_argument("--sync-timeout-s", type=positive_float, default=5.0,
                         help="re-handshake when no time request or TopicInfo arrived for this long (s)")
-    parser.add_argument("--reopen-s", type=float, default=2.0,
+    parser.add_argument("--reopen-s", type=positive_float, default=2.0,
                         help="retry opening a missing port this often (s)")
-    parser.add_argument("--max-command-age-s", type=float, default=0.2,
+    parser.add_argument("--max-command-age-s", type=positive_float, default=0.2,
                         help="refuse a command stamped longer than this before the robot's clock (s)")
-    parser.add_argument("--max-command-ahead-s", type=float, default=0.05,
+    parser.add_argument("--max-command-ahead-s", type=non_negative_float, default=0.05,
                         help="refuse a command stamped longer than this after the robot's clock (s)")
     parser.add_argument("--odom-stamp", choices=["auto", "mcu", "arrival"], default="auto",
                         help="stamp odometry with the MCU's Feedback stamp or the time it arrived "
@@ -134,9 +145,12 @@ class JackalDriver:
         self.gate_lock = threading.Lock()
         self.limiter = TwistLimiter(Limits(args.max_speed_mps, args.max_yaw_rate_radps,
                                            args.max_accel_mps2, args.max_yaw_accel_radps2))
-        self.session = HostSession(SessionConfig(silence_s=args.silence_s, sync_timeout_s=args.sync_timeout_s))
+        wanted = (jm.STATUS.name, jm.IMU.name) if args.heading == "imu" else (jm.STATUS.name,)
+        self.session = HostSession(SessionConfig(silence_s=args.silence_s, sync_timeout_s=args.sync_timeout_s,
+                                                 wanted=wanted))
         self.parser = rosserial.FrameParser()
-        self.odometer = WheelOdometer(heading_from_gyro=args.heading == "imu")
+        top_wheel_radps = wheel_speeds_from_twist(args.max_speed_mps, args.max_yaw_rate_radps)[1]
+        self.odometer = WheelOdometer(heading_from_gyro=args.heading == "imu", top_wheel_speed_radps=top_wheel_radps)
         self.port: serial.Serial | None = None
         self._next_open_s = 0.0
         self._reported: collections.Counter[str] = collections.Counter()
@@ -145,6 +159,8 @@ class JackalDriver:
         self._tripped = True
         self._feedback: jm.Feedback | None = None
         self._status: jm.Status | None = None
+        self._status_clock_s: float | None = None  # when this session's newest Status came
+        self._imu_clock_s: float | None = None  # when this session's newest IMU sample came
         self._last_robot_status: tuple | None = None
         self._next_status_s = 0.0
         self._next_wifi_s = 0.0
@@ -297,8 +313,9 @@ class JackalDriver:
                 if isinstance(message, jm.Feedback):
                     self._on_feedback(message)
                 elif isinstance(message, jm.Status):
-                    self._status = message
+                    self._status, self._status_clock_s = message, clock
                 elif isinstance(message, jm.Imu):
+                    self._imu_clock_s = clock
                     self.odometer.add_gyro(message.header.stamp.to_ns() * 1e-9, message.angular_velocity[2])
                 elif isinstance(message, jm.Log):
                     self.log.info("MCU %s: %s", jm.LOG_LEVELS[min(message.level, 4)], message.msg)
@@ -317,7 +334,8 @@ class JackalDriver:
         jumps = self.odometer.jumps
         rejected = self.odometer.rejected_samples
         est = self.odometer.update(feedback.left.measured_travel, feedback.right.measured_travel,
-                                   feedback.left.measured_velocity, feedback.right.measured_velocity)
+                                   feedback.left.measured_velocity, feedback.right.measured_velocity,
+                                   feedback.header.stamp.to_ns() * 1e-9)
         if self.odometer.jumps > jumps:
             self.counters.add("encoder_jumps", self.odometer.jumps - jumps)
             self.warn.warning("jump", "encoder jump ≥ %.1f rad dropped (%d so far)",
@@ -416,7 +434,11 @@ class JackalDriver:
                 self.pace.announce()
             else:
                 self.log.warning("session down (%s)", self.session.state)
+                self._status_clock_s = self._imu_clock_s = None  # what the next session says counts
             self.runtime.info["session"] = self.session.state
+        if synced and self.session.missing:
+            self.warn.warning("missing", "the MCU has not announced %s: asking again",
+                              ", ".join(self.session.missing))
         if self.session.state == REFUSED:
             self.warn.warning("md5", "refusing to drive: md5 mismatch on %s", ", ".join(self.session.mismatches))
             self.runtime.info["session"] = "refused: md5 mismatch on " + ",".join(self.session.mismatches)
@@ -444,6 +466,13 @@ class JackalDriver:
         elif self.session.feedback_stale(now):
             faults.append("feedback_stale")
         faults += [f"md5_mismatch:{name}" for name in self.session.mismatches]
+        if self.session.synced:
+            clock = self.clock_s() if self.sim_time else now
+            if self._status_clock_s is None or clock - self._status_clock_s > STATUS_TIMEOUT_S:
+                faults.append("no_status")  # e-stop, drivers and battery unknown
+            if self.odometer.heading_from_gyro and (
+                    self._imu_clock_s is None or clock - self._imu_clock_s > IMU_TIMEOUT_S):
+                faults.append("no_imu")  # the heading falls back to the wheels
         if estop:
             faults.append("estop")
         if status is not None and not status.drivers_active:
@@ -510,10 +539,6 @@ class JackalDriver:
 def main(argv: list[str] | None = None) -> int:
     """Run the driver until SIGINT/SIGTERM."""
     args = build_parser().parse_args(argv)
-    if not (args.watchdog_s > 0 and args.drive_rate_hz > 0 and args.max_speed_mps >= 0):
-        raise SystemExit("retrace jackal-driver: --watchdog-s, --drive-rate-hz must be > 0")
-    if not (args.max_command_age_s > 0 and args.max_command_ahead_s >= 0):
-        raise SystemExit("retrace jackal-driver: --max-command-age-s must be > 0, --max-command-ahead-s ≥ 0")
     runtime = ProcessRuntime(KIND, args)
     try:
         JackalDriver(runtime, args).run()

@@ -34,6 +34,7 @@ from retrace.processes.planner.frames import FrameError, camera_settings, decode
 from retrace.processes.planner.setup import setup_message
 from retrace.route.bank import normalise_frame, prepare_route
 from retrace.route.format import RouteError, load_route
+from retrace.runtime.arguments import ArgumentParser
 from retrace.runtime.help_text import plain
 from retrace.runtime.inputs import Inputs, fifo
 from retrace.runtime.pace import PaceReporter
@@ -51,8 +52,8 @@ SETUP_PERIOD_S = 2.0
 
 def build_parser() -> argparse.ArgumentParser:
     """Options of ``retrace repeat``."""
-    parser = argparse.ArgumentParser(prog="retrace repeat", description=plain(__doc__),
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = ArgumentParser(prog="retrace repeat", description=plain(__doc__),
+                            formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("route", help="route folder made by `retrace teach`")
     parser.add_argument("--loop", action="store_true", help="start again at keyframe 0 at the end")
     add_config_arguments(parser)

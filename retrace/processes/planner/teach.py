@@ -22,6 +22,7 @@ from retrace.core.planner_config import ConfigError, add_config_arguments, confi
 from retrace.processes.planner.frames import FrameError, camera_settings, decode_frame, says_anything
 from retrace.processes.planner.repeat import merged_by_stamp
 from retrace.route.format import RouteError, RouteWriter
+from retrace.runtime.arguments import ArgumentParser
 from retrace.runtime.help_text import plain
 from retrace.runtime.inputs import Inputs, fifo
 from retrace.runtime.pace import PaceReporter
@@ -30,8 +31,8 @@ from retrace.runtime.process import ProcessRuntime, add_process_arguments
 
 def build_parser() -> argparse.ArgumentParser:
     """Options of ``retrace teach``."""
-    parser = argparse.ArgumentParser(prog="retrace teach", description=plain(__doc__),
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = ArgumentParser(prog="retrace teach", description=plain(__doc__),
+                            formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("route", help="route folder to create")
     parser.add_argument("--overwrite", action="store_true", help="replace an existing route folder")
     add_config_arguments(parser)

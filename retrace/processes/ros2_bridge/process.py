@@ -39,6 +39,7 @@ from retrace.bus.ros2_node import Ros2Node, ros2_config
 from retrace.jackal.drive import CommandGate
 from retrace.ros2 import convert, liveliness, names, types
 from retrace.ros2.attachment import Attachment
+from retrace.runtime.arguments import ArgumentParser
 from retrace.runtime.help_text import plain
 from retrace.runtime.pace import PaceReporter
 from retrace.runtime.process import ProcessRuntime, add_process_arguments
@@ -69,8 +70,8 @@ def _topic(text: str) -> str:
 
 def build_parser() -> argparse.ArgumentParser:
     """Command-line options of the bridge."""
-    parser = argparse.ArgumentParser(prog="retrace ros2-bridge", description=plain(__doc__),
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = ArgumentParser(prog="retrace ros2-bridge", description=plain(__doc__),
+                            formatter_class=argparse.RawDescriptionHelpFormatter)
     ros = parser.add_argument_group("the ROS 2 side")
     ros.add_argument("--profile", choices=names.PROFILES, default=names.RMW_ZENOH,
                      help="rmw_zenoh (Jazzy and later, default) or ros2dds (zenoh-bridge-ros2dds, e.g. Humble)")

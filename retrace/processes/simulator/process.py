@@ -44,6 +44,7 @@ from typing import Any
 from retrace import messages
 from retrace.bus import keys
 from retrace.jackal.kinematics import WHEEL_RADIUS_M, wheel_speeds_from_twist
+from retrace.runtime.arguments import ArgumentParser, non_negative_float, positive_float
 from retrace.runtime.help_text import plain
 from retrace.runtime.process import ProcessRuntime, add_process_arguments
 from retrace.sim.pacing import SIMULATOR, LagMeter, Lockstep
@@ -86,31 +87,31 @@ def _names(text: str) -> tuple[str, ...]:
 
 def build_parser() -> argparse.ArgumentParser:
     """Command-line options of the simulator."""
-    parser = argparse.ArgumentParser(prog="retrace sim", description=plain(__doc__),
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = ArgumentParser(prog="retrace sim", description=plain(__doc__),
+                            formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--terrain", choices=sorted(TERRAINS), default=None,
                         help="terrain everywhere the world has no patch (default: the world's, i.e. indoor)")
     parser.add_argument("--world", default=None, metavar="FILE", help="world TOML file (default: built-in)")
     parser.add_argument("--seed", type=int, default=0, help="seed of every random layer (default 0)")
-    parser.add_argument("--rate", type=float, default=1.0,
+    parser.add_argument("--rate", type=non_negative_float, default=1.0,
                         help="at most this many sim seconds per wall second (default 1; 0: no limit)")
     parser.add_argument("--lockstep", type=_names, default=(), metavar="NAME,…",
                         help="wait for these participants (their process names: camera, planner, "
                              "jackal_driver; cmd_vel with --direct): sim time moves only while they keep up")
-    parser.add_argument("--lockstep-timeout-s", type=float, default=5.0,
+    parser.add_argument("--lockstep-timeout-s", type=positive_float, default=5.0,
                         help="a participant that holds the simulation this long (wall time) is skipped "
                              "until it reports again (default 5)")
-    parser.add_argument("--lockstep-start-timeout-s", type=float, default=60.0,
+    parser.add_argument("--lockstep-start-timeout-s", type=positive_float, default=60.0,
                         help="start without the participants that have not reported after this long (default 60)")
     parser.add_argument("--pty-link", default=None, metavar="PATH",
                         help="symlink to the emulated MCU's pty (give it to jackal-driver --port)")
     parser.add_argument("--start-pose", type=_pose, default=None, metavar="X,Y,YAW",
                         help="initial pose in the world (m, m, rad; default: the route's start)")
-    parser.add_argument("--odom-scale", type=float, default=1.0,
+    parser.add_argument("--odom-scale", type=positive_float, default=1.0,
                         help="encoder scale factor k (0.7–1.3 corrupts odometry; default 1)")
     parser.add_argument("--gyro-heading", action="store_true",
                         help="--direct odometry takes heading from a simulated gyro, not the wheels")
-    parser.add_argument("--imu-rate-hz", type=float, default=0.0,
+    parser.add_argument("--imu-rate-hz", type=non_negative_float, default=0.0,
                         help="the emulated MCU publishes imu/data_raw (the true yaw rate) at this rate (0: not)")
     parser.add_argument("--direct", action="store_true",
                         help="no MCU/driver: take cmd_vel directly and publish odom")
