@@ -122,23 +122,25 @@ class Phase:
         path = self.log_path(label)
         return "\n".join(path.read_text(errors="replace").splitlines()[-lines:]) if path.exists() else ""
 
-    def stop(self, first: tuple[str, ...] = (), grace_s: float = 5.0) -> None:
-        """SIGTERM the ``first`` children and give them ``grace_s`` together, then the others (e.g.
-        the recorder, last), then SIGKILL what is left; a second Ctrl-C or SIGTERM
+    def stop(self, first: tuple[str, ...] = (), grace_s: float = 5.0, last: tuple[str, ...] = ("recorder",),
+             last_grace_s: float = 20.0) -> None:
+        """SIGTERM the ``first`` children and give them ``grace_s`` together, then the others, then
+        the ``last`` (the recorder, so that the recording has everything and is finished: it gets
+        ``last_grace_s``); SIGKILL what is left of each group; a second Ctrl-C or SIGTERM
         (``interrupts.hurry``) kills what is left at once."""
-        order = [c for c in self.children if c[0] in first] + [c for c in self.children if c[0] not in first]
+        groups = [[c for c in self.children if c[0] in first],
+                  [c for c in self.children if c[0] not in first and c[0] not in last],
+                  [c for c in self.children if c[0] in last]]
         hurry = interrupts.hurry
-        first_end = time.monotonic() + grace_s
-        for label, proc, _ in order:
-            if proc.poll() is None:
-                proc.send_signal(signal.SIGTERM)
-                if label in first:
-                    wait_exit(proc, max(0.0, first_end - time.monotonic()), hurry)
-        end = time.monotonic() + grace_s
-        for _, proc, log in order:
-            if not wait_exit(proc, max(0.1, end - time.monotonic()), hurry):
-                kill(proc)
-            log.close()
+        for group, grace in zip(groups, (grace_s, grace_s, last_grace_s), strict=True):
+            for _, proc, _ in group:
+                if proc.poll() is None:
+                    proc.send_signal(signal.SIGTERM)
+            end = time.monotonic() + grace
+            for _, proc, log in group:
+                if not wait_exit(proc, max(0.1, end - time.monotonic()), hurry):
+                    kill(proc)
+                log.close()
 
 
 class Watcher:

@@ -10,8 +10,8 @@ sets no limit):
    the model velocities, not the slip;
 3. ``emulator.tick(sim_now_s)`` so the MCU emulator answers the driver (``retrace jackal-driver
    --port <pty>``) on sim time, exactly as the real MCU would;
-4. publish ``sim/clock`` (``Clock``) every 20 ms (and whenever it holds) and ``sim/ground_truth`` (``GroundTruth``, frame
-   ``world``) every 20 ms of sim time. Sim time starts at :data:`SIM_EPOCH_NS` (1 s), never 0,
+4. publish ``sim/clock`` (``Clock``, every 20 ms and whenever it holds) and ``sim/ground_truth``
+   (``GroundTruth``, frame ``world``) every 20 ms of sim time. Sim time starts at :data:`SIM_EPOCH_NS` (1 s), never 0,
    because 0 means "no clock yet" to the processes running with ``--sim-time``.
 
 ``--lockstep NAME,…`` paces the simulation by the pipeline (lockstep, see ``retrace.sim.pacing``):
