@@ -24,8 +24,9 @@ class StampJumps:
     ``confirmations`` consecutive stamps agree with it (a seek, a restart or a replay loop goes on
     from where it jumped; a lone corrupt or hostile stamp, 2^62 say, does not). Pure."""
 
-    def __init__(self, max_jump_ns: int, confirmations: int = 3) -> None:
+    def __init__(self, max_jump_ns: int, confirmations: int = 3, start_confirmations: int = 1) -> None:
         self.max_jump_ns, self.confirmations = max_jump_ns, confirmations
+        self.start_confirmations = start_confirmations  # >1: the first stamp must be agreed with too
         self.last_ns = 0  # newest stamp taken (0: none yet)
         self._candidates: list[int] = []
         self.rejected = 0
@@ -34,21 +35,29 @@ class StampJumps:
     def offer(self, stamp_ns: int) -> str:
         """"take" (go on), "jump" (a confirmed jump: take it, the stream starts afresh) or "hold"
         (do not use this stamp)."""
+        if not self.last_ns and self.start_confirmations > 1:
+            return self._candidate(stamp_ns, self.start_confirmations)
         if not self.last_ns or abs(stamp_ns - self.last_ns) <= self.max_jump_ns:
             if self._candidates:  # the stream went on where it was: whatever jumped was an outlier
                 self.rejected += len(self._candidates)
                 self._candidates = []
             self.last_ns = max(self.last_ns, stamp_ns)
             return "take"
+        return self._candidate(stamp_ns, self.confirmations)
+
+    def _candidate(self, stamp_ns: int, needed: int) -> str:
+        """A stamp that is not where the stream is: taken once ``needed`` in a row agree (each at or
+        after the one before, by at most max_jump_ns: a repeated stamp agrees)."""
         last = self._candidates[-1] if self._candidates else None
-        if last is not None and 0 < stamp_ns - last <= self.max_jump_ns:
+        if last is not None and 0 <= stamp_ns - last <= self.max_jump_ns:
             self._candidates.append(stamp_ns)
         else:
             self.rejected += len(self._candidates)
             self._candidates = [stamp_ns]
-        if len(self._candidates) < self.confirmations:
+        if len(self._candidates) < needed:
             return "hold"
         self._candidates = []
-        self.taken_jumps += 1
+        jumped = bool(self.last_ns)  # else the stream starts here
+        self.taken_jumps += jumped
         self.last_ns = stamp_ns
-        return "jump"
+        return "jump" if jumped else "take"

@@ -84,7 +84,8 @@ class SimTime:
         self._rate = 0.0
         self._period_ns = 0
         self._returned_ns = 0
-        self._jumps = StampJumps(MAX_CLOCK_JUMP_NS, JUMP_CONFIRMATIONS)
+        # the first message too must be agreed with: a lone absurd stamp must not start the clock
+        self._jumps = StampJumps(MAX_CLOCK_JUMP_NS, JUMP_CONFIRMATIONS, start_confirmations=2)
 
     @property
     def jumps_rejected(self) -> int:

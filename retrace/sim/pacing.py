@@ -27,6 +27,8 @@ from retrace import messages
 
 #: The simulator's own outputs (the MCU's odometry) as an upstream.
 SIMULATOR = "sim"
+#: A report of an input stamped this far after the simulator's time is refused.
+MAX_AHEAD_NS = 1_000_000_000
 
 
 @dataclasses.dataclass
@@ -60,16 +62,21 @@ class Lockstep:
         self.sim_sent_ns = 0  # stamp of the newest odometry the simulated MCU sent
         self.timeouts: list[str] = []  # "name: reason" of every participant skipped for silence
 
-    def on_pace(self, pace: messages.Pace) -> None:
-        """A participant's report; reports of names not waited for are ignored."""
+    def on_pace(self, pace: messages.Pace, now_ns: int | None = None) -> bool:
+        """A participant's report (False if refused); reports of names not waited for are ignored.
+        A report that claims to have sent or handled something more than MAX_AHEAD_NS after the
+        simulator's time ``now_ns`` is refused: nothing in the loop can come from the future."""
+        if now_ns is not None and max(pace.sent_ns, pace.handled_ns) > now_ns + MAX_AHEAD_NS:
+            return False
         state = self.participants.get(pace.participant)
         if state is None:
-            return
+            return True
         if state.pace is None or _content(state.pace) != _content(pace):
             state.skipped = False  # it moved: wait for it again
             state.blocked_since_s = None
         state.pace = pace
         state.left = pace.leaving
+        return True
 
     def missing(self) -> list[str]:
         """Participants that have not reported yet (the simulator does not start without them)."""

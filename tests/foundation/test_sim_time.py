@@ -18,8 +18,10 @@ MS = 1_000_000
 
 
 def _clock(rate: float = 2.0) -> SimTime:
-    """A clock that has seen two messages 10 ms of sim time apart, the second at wall time 100 s."""
+    """A clock that has seen three messages 10 ms of sim time apart, the last at wall time 100 s (the
+    first two start it: a clock starts once two messages agree)."""
     clock = SimTime()
+    clock.on_clock(990 * MS, rate, 99.990)
     clock.on_clock(1_000 * MS, rate, 99.995)
     clock.on_clock(1_010 * MS, rate, 100.0)
     return clock
@@ -27,6 +29,14 @@ def _clock(rate: float = 2.0) -> SimTime:
 
 def test_no_clock_yet_is_zero() -> None:
     assert SimTime().now_ns(5.0) == 0
+
+
+def test_a_clock_starts_once_two_messages_agree_so_a_first_absurd_one_cannot_start_it() -> None:
+    clock = SimTime()
+    assert not clock.on_clock(2**62, 0.0, 1.0)  # the very first message, absurd
+    assert not clock.on_clock(999 * MS, 0.0, 1.1)
+    assert clock.on_clock(999 * MS, 0.0, 1.2)  # a held simulator repeats its time: that agrees
+    assert clock.now_ns(1.3) == 999 * MS and clock.jumps_rejected == 1
 
 
 def test_time_runs_on_between_messages_at_the_clock_rate() -> None:

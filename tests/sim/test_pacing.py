@@ -89,3 +89,11 @@ def test_lags_are_measured_from_each_input_to_its_handling_in_sim_time() -> None
     lags.on_pace(pace("planner", upstream="camera/image", handled_ns=1100 * MS), 1200 * MS)
     assert lags.percentiles_ms("planner")[:2] == (100.0, 100.0)
     assert lags.summary()["planner_lag_ms"] == "100.0/100.0"
+
+
+def test_a_report_from_the_future_is_refused() -> None:
+    lock = Lockstep(("jackal_driver",))
+    assert lock.on_pace(pace("jackal_driver", upstream=SIMULATOR), now_ns=1000 * MS)
+    lock.sim_sent_ns = 1020 * MS
+    assert not lock.on_pace(pace("jackal_driver", upstream=SIMULATOR, handled_ns=2**62), now_ns=1025 * MS)
+    assert not stepping(lock, 1025)  # still waiting for the real answer

@@ -254,9 +254,10 @@ class SimLoop:
     # ------------------------------------------------------------------ pacing input
     def _on_pace(self, pace: messages.Pace) -> None:
         with self._cond:
+            if self.lockstep is not None and not self.lockstep.on_pace(pace, self._now_ns):
+                self.runtime.counters.add("pace_refused")  # stamped after sim time: a clock gone wrong
+                return
             self.lags.on_pace(pace, self._now_ns)
-            if self.lockstep is not None:
-                self.lockstep.on_pace(pace)
             self._cond.notify_all()
         with contextlib.suppress(OSError):
             os.write(self._wake_w, b"p")
