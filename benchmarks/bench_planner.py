@@ -1,6 +1,7 @@
 """Planner benchmark: cost per camera frame of matching against 2·K_s + 3 keyframes, next to a
-straightforward numpy reference implementation of the same matching (ratio measured in this
-run), and the corridor route-following localisation accuracy.
+straightforward numpy reference implementation of the same matching and to the public code's
+method (reference §5.3), ratios measured in this run; and the corridor route-following
+localisation accuracy.
 
 Run:  python benchmarks/bench_planner.py      (about 30 s; prints a table)
 Numbers are for this machine under its current load; compare the ratio, measured in one run.
@@ -47,6 +48,29 @@ def reference_matching(refs: list[np.ndarray], query: np.ndarray, d: int) -> tup
     return np.array(offsets), np.array(correlations)
 
 
+def public_code_matching(refs: list[np.ndarray], query: np.ndarray, d: int) -> tuple[np.ndarray, np.ndarray]:
+    """The public code's NCC as reference §5.3 describes it: the padded reference shifted to ≥ 0,
+    the numerator offset by offset, window sums over W − 1 columns (not exactly Pearson)."""
+    offsets, correlations = [], []
+    rows, cols = query.shape
+    n = rows * cols
+    q0 = query - query.mean()
+    q_energy = np.sum(q0 * q0)
+    for ref in refs:
+        padded = np.pad(ref, ((0, 0), (d, d)))
+        padded = padded - min(0.0, padded.min())
+        col1 = np.cumsum(padded.sum(axis=0))
+        col2 = np.cumsum((padded * padded).sum(axis=0))
+        s1 = col1[cols - 1:] - col1[:-(cols - 1)]
+        s2 = col2[cols - 1:] - col2[:-(cols - 1)]
+        numerators = np.array([np.sum(padded[:, k:k + cols] * q0) for k in range(2 * d + 1)])
+        curve = numerators / np.sqrt((s2 - s1 * s1 / n) * q_energy)
+        best = int(np.argmax(curve))
+        offsets.append(best - d)
+        correlations.append(curve[best])
+    return np.array(offsets), np.array(correlations)
+
+
 def timed(fn, repeats: int) -> float:
     """Median seconds per call."""
     samples = []
@@ -72,7 +96,7 @@ def main(argv: list[str] | None = None) -> int:
 
     def planner_match(i: int) -> tuple[np.ndarray, np.ndarray]:
         lo = max(0, min(i, len(refs) - window))
-        sub = bank.subset(np.arange(lo, lo + window))
+        sub = bank.window(lo, lo + window)  # as the localiser does
         return best_offsets(sub, prepare_query(normalised_queries[i % len(queries)], sub))
 
     # Same answers as the reference (offsets exactly, correlations to 1e-9).
@@ -87,12 +111,17 @@ def main(argv: list[str] | None = None) -> int:
 
     def planner_match_with_preprocess(i: int) -> None:
         lo = max(0, min(i, len(refs) - window))
-        sub = bank.subset(np.arange(lo, lo + window))
+        sub = bank.window(lo, lo + window)
         best_offsets(sub, prepare_query(preprocess(queries[i]), sub))
 
     full_s = timed(lambda: planner_match_with_preprocess(next(counter) % 60), args.frames)
     ref_s = timed(lambda: reference_matching(list(refs[10:10 + window]), normalised_queries[12],
                                              cfg.search_range_px), max(5, args.frames // 30))
+    public_s = timed(lambda: public_code_matching(list(refs[10:10 + window]), normalised_queries[12],
+                                                  cfg.search_range_px), max(5, args.frames // 10))
+    same = sum(np.array_equal(planner_match(i)[0], public_code_matching(
+        list(refs[max(0, min(i, len(refs) - window)):][:window]), normalised_queries[i], cfg.search_range_px)[0])
+        for i in range(0, 60, 6))
     # The localiser's whole image step (matching + corrections + sequence vote), in steady state.
     loc = RepeatLocaliser(np.array([(0.1 * i, 0.0, 0.0) for i in range(60)]), bank, cfg)
     loc.on_odometry(1, (0.0, 0.0, 0.0))
@@ -112,7 +141,10 @@ def main(argv: list[str] | None = None) -> int:
     print(f"  + preprocessing a 160x120 BGR frame         {full_s * 1e3:8.3f} ms")
     print(f"  localiser step (odometry + image)           {loc_s * 1e3:8.3f} ms")
     print(f"  numpy reference, per-offset Pearson loop    {ref_s * 1e3:8.3f} ms")
+    print(f"  public code's method (§5.3, per offset)     {public_s * 1e3:8.3f} ms   "
+          f"(same offsets on {same}/10 frames)")
     print(f"  speed-up (reference / matching)             {ref_s / match_s:8.1f} x")
+    print(f"  speed-up (public code's method / matching)  {public_s / match_s:8.1f} x")
     print(f"  speed-up (reference / matching + preprocess){ref_s / full_s:8.1f} x")
 
     from tests.planner.corridor import CORRIDOR_CONFIG, argmax_accuracy, follow, load

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import cv2
 import numpy as np
@@ -22,6 +23,7 @@ from retrace.core.vision import (
     preprocess,
     to_grey,
 )
+from retrace.core.vision.ncc import best_offsets, correlation_curves
 from tests.planner.reference_impl import match_reference, ncc_sweep_reference, patch_normalise_loop
 
 RNG = np.random.default_rng(1234)
@@ -187,3 +189,61 @@ def test_non_circular_shift_over_full_search_range(k: int, seed: int) -> None:
     ref = patch_normalise(wide[:, 80:195])
     query = patch_normalise(wide[:, 80 + k:195 + k])
     assert match(ref, query).offset_px == k
+
+
+# ----------------------------------------------------------------------- exactness of the fast path
+def pearson_curve(ref: np.ndarray, query: np.ndarray, d: int) -> np.ndarray:
+    """The straightforward NCC: zero-pad, then Pearson of each window with numpy; 0 where flat."""
+    windows = np.lib.stride_tricks.sliding_window_view(np.pad(ref, ((0, 0), (d, d))), query.shape)[0]
+    w0 = windows - windows.mean(axis=(1, 2), keepdims=True)  # (2D+1, H, W)
+    q0 = query - query.mean()
+    numerators = np.einsum("khw,hw->k", w0, q0)
+    denominators = np.sqrt(np.einsum("khw,khw->k", w0, w0) * np.sum(q0 * q0))
+    return np.divide(numerators, denominators, out=np.zeros(2 * d + 1), where=denominators > 0.0)
+
+
+def assert_exact(refs: np.ndarray, query: np.ndarray, d: int = 75) -> None:
+    """Curves, best offsets and correlations of the fast path equal straightforward Pearson."""
+    bank = prepare_reference(refs, d)
+    prepared = prepare_query(query, bank)
+    curves = correlation_curves(bank, prepared)
+    offsets, correlations = best_offsets(bank, prepared)
+    for i, ref in enumerate(refs):
+        expected = pearson_curve(ref, query, d)
+        assert np.max(np.abs(curves[i] - expected)) < 1e-9
+        if np.all(expected == 0.0):  # a flat image, or a flat query: no match, offset 0
+            assert offsets[i] == 0 and correlations[i] == 0.0
+        else:
+            assert offsets[i] == int(np.argmax(expected)) - d
+            assert abs(correlations[i] - expected.max()) < 1e-9
+
+
+def test_fast_ncc_equals_pearson_on_random_images() -> None:
+    refs = np.stack([random_norm(400 + i) for i in range(9)])
+    for j in range(3):
+        query = 0.7 * np.roll(refs[2 * j], 4 - 9 * j, axis=1) + 0.3 * random_norm(500 + j)
+        assert_exact(refs, query)
+
+
+def test_fast_ncc_equals_pearson_on_real_images() -> None:
+    from tests.planner.corridor import CORRIDOR_CONFIG, load
+
+    refs, queries = load(CORRIDOR_CONFIG)
+    for i in (3, 27, 51):
+        assert_exact(refs[i - 3:i + 6], queries[i])  # the planner's 9-keyframe window
+    uncropped = [preprocess(cv2.imread(str(p))) for p in
+                 sorted(Path(__file__).resolve().parents[1].joinpath("data", "corridor", "ref").glob("*.jpg"))[:9]]
+    assert_exact(np.stack(uncropped), uncropped[4])
+
+
+def test_fast_ncc_equals_pearson_with_flat_windows() -> None:
+    edge = np.zeros((44, 115))
+    edge[:, :20] = random_norm(600)[:, :20]  # windows past offset 19 see only padding: zero variance
+    flat = np.full((44, 115), 0.5)  # exactly flat at offset 0, varying where the padding enters
+    saturated = np.where(random_norm(601) > 0, 1.0, -1.0)
+    saturated[10:30, 30:90] = 1.0  # a flat block inside a textured image
+    refs = np.stack([edge, flat, np.zeros((44, 115)), saturated, random_norm(602)])
+    assert_exact(refs, random_norm(603))
+    assert_exact(refs, np.roll(saturated, 6, axis=1))
+    assert_exact(refs, np.zeros((44, 115)))  # a flat query matches nothing
+    assert_exact(refs, np.full((44, 115), -1.0))

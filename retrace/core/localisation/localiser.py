@@ -178,7 +178,7 @@ class RepeatLocaliser:
         self._filtered_at = (stamp_ns, odom_pose)
 
     def _match(self, image: np.ndarray, indices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        bank = self.bank.subset(indices)
+        bank = self.bank.window(int(indices[0]), int(indices[-1]) + 1)  # indices: always a range
         return best_offsets(bank, prepare_query(image, bank))
 
     # ------------------------------------------------------------------ odometry

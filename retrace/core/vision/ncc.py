@@ -4,11 +4,14 @@ The reference (teach) image is padded with D zero columns on each side and the q
 over it; offset k − D of window k. A positive offset means the query's content sits further
 LEFT than in the reference (``np.roll(T, -5, axis=1)`` → +5), which calls for a CCW correction.
 
-Exact Pearson NCC, computed fast: the numerator of every offset at once is one FFT
-cross-correlation (rows summed in the frequency domain, as one batched matrix-vector product
-over frequencies), and the reference-window energies Σ(R_k − mean R_k)² do not depend on the
-query, so they are computed once per keyframe. The FFT length only needs W + D (not W + 2D):
-wrapped products land in the zero padding.
+Exact Pearson NCC, computed fast. The numerators of every offset are one circular
+cross-correlation of length L ≥ W + D (wrapped products land in the zero padding): the rows'
+DFTs, the rows summed in the frequency domain as one batched matrix-vector product, and one
+inverse DFT per keyframe (the reference is stored shifted so that the windows are one reversed
+slice of it). The reference-window
+energies Σ(R_k − mean R_k)² do not depend on the query, so they are computed once per keyframe
+with the reference spectra. At this size a call's fixed cost outweighs its arithmetic, so a
+frame takes few calls: the query's mean needs no pass of its own (see :func:`prepare_reference`).
 """
 
 from __future__ import annotations
@@ -16,8 +19,16 @@ from __future__ import annotations
 import dataclasses
 import math
 
+import cv2
 import numpy as np
-import scipy.fft
+
+#: Energies below this are a flat (zero-variance) window or query: correlation 0, never NaN.
+FLAT_ENERGY = 1e-9
+#: Correlations this close to the best count as a tie, which goes to the most negative offset
+#: (reference §5.1); rounding would otherwise pick between equal windows at random.
+TIE_TOLERANCE = 1e-12
+_FORWARD_ROWS = cv2.DFT_ROWS | cv2.DFT_COMPLEX_OUTPUT
+_INVERSE_ROWS = cv2.DFT_INVERSE | cv2.DFT_ROWS | cv2.DFT_REAL_OUTPUT | cv2.DFT_SCALE
 
 
 def _fast_length(n: int) -> int:
@@ -38,15 +49,17 @@ def _fast_length(n: int) -> int:
 
 @dataclasses.dataclass(frozen=True)
 class PreparedReference:
-    """Teach images ready for matching: row FFTs of the padded images and window energies.
+    """Teach images ready for matching: row spectra of the shifted images and window energies.
 
     ``spectra`` is (F, K, H) complex (frequency-major, so a window of keyframes is a view),
     ``energies`` (K, 2D+1): Σ over window k of (R_k − mean R_k)². K may be 1 or a whole route.
+    ``textured`` (K,) is 1 where some window has variance, 0 for a flat image (offset 0).
     """
 
     spectra: np.ndarray
     energies: np.ndarray
     inverse_norms: np.ndarray  # 1/√energy, 0 where the window has no variance
+    textured: np.ndarray
     width: int
     height: int
     search_range_px: int
@@ -57,8 +70,9 @@ class PreparedReference:
 
     def window(self, start: int, stop: int) -> PreparedReference:
         """Keyframes start … stop−1 (a view, no copy)."""
-        return dataclasses.replace(self, spectra=self.spectra[:, start:stop], energies=self.energies[start:stop],
-                                   inverse_norms=self.inverse_norms[start:stop])
+        return PreparedReference(self.spectra[:, start:stop], self.energies[start:stop],
+                                 self.inverse_norms[start:stop], self.textured[start:stop],
+                                 self.width, self.height, self.search_range_px, self.fft_length)
 
     def subset(self, indices: np.ndarray | list[int]) -> PreparedReference:
         """The same bank restricted to ``indices`` (in that order); a view for a contiguous range."""
@@ -66,14 +80,14 @@ class PreparedReference:
         if len(idx) and np.array_equal(idx, np.arange(idx[0], idx[0] + len(idx))):
             return self.window(int(idx[0]), int(idx[0]) + len(idx))
         return dataclasses.replace(self, spectra=self.spectra[:, idx], energies=self.energies[idx],
-                                   inverse_norms=self.inverse_norms[idx])
+                                   inverse_norms=self.inverse_norms[idx], textured=self.textured[idx])
 
 
 @dataclasses.dataclass(frozen=True)
 class PreparedQuery:
-    """A query image ready for matching: conjugated row FFT (F, H, 1) of the zero-mean image, its energy."""
+    """A query image ready for matching: its row DFT as (F, H, 1) and its energy Σ(Q − mean Q)²."""
 
-    spectrum_conj: np.ndarray
+    spectrum: np.ndarray
     energy: float
     width: int
     height: int
@@ -95,7 +109,14 @@ class MatchResult:
 
 
 def prepare_reference(images: np.ndarray, search_range_px: int = 75) -> PreparedReference:
-    """One (H, W) or a stack (K, H, W) of normalised teach images → a :class:`PreparedReference`."""
+    """One (H, W) or a stack (K, H, W) of normalised teach images → a :class:`PreparedReference`.
+
+    Image k is stored as the conjugate row spectra of B_k − mean(B_k), where B_k (H × L) holds
+    column c of the image at column (c − D) mod L. For a query Q padded to L columns with its own
+    mean m, the circular correlation Σ_i (B_k[i] − b̄) Q_pad[i + j] at lag j = 2D − n is the
+    numerator Σ R_k,n (Q − m) of window n: Q_pad = (Q − m, 0 …) + m, and the constants cancel
+    because Σ (B_k − b̄) = 0 and Σ (Q − m) = 0.
+    """
     stack = np.asarray(images, dtype=np.float64)
     if stack.ndim == 2:
         stack = stack[None]
@@ -115,14 +136,17 @@ def prepare_reference(images: np.ndarray, search_range_px: int = 75) -> Prepared
     s1 = col1[:, width:] - col1[:, :-width]
     s2 = col2[:, width:] - col2[:, :-width]
     energies = np.maximum(s2 - s1 * s1 / n, 0.0)
-    energies[energies < 1e-9] = 0.0
+    energies[energies < FLAT_ENERGY] = 0.0
     fft_length = _fast_length(width + d)
-    buffer = np.zeros((k, height, fft_length))
-    buffer[:, :, d:d + width] = stack  # the padded image, its right padding wrapped onto the left
-    spectra = np.ascontiguousarray(scipy.fft.rfft(buffer, axis=2).transpose(2, 0, 1))
+    shifted = np.zeros((k, height, fft_length))
+    shifted[:, :, (np.arange(width) - d) % fft_length] = stack
+    shifted -= shifted.mean(axis=(1, 2), keepdims=True)
+    spectra = np.conj(np.fft.rfft(shifted, axis=2)).transpose(2, 0, 1)
     inverse_norms = np.zeros_like(energies)
     np.divide(1.0, np.sqrt(energies), out=inverse_norms, where=energies > 0.0)
-    return PreparedReference(spectra, energies, inverse_norms, width, height, d, fft_length)
+    textured = np.any(energies > 0.0, axis=1).astype(np.int64)
+    return PreparedReference(np.ascontiguousarray(spectra), energies, inverse_norms, textured,
+                             width, height, d, fft_length)
 
 
 def prepare_query(image: np.ndarray, reference: PreparedReference) -> PreparedQuery:
@@ -132,22 +156,40 @@ def prepare_query(image: np.ndarray, reference: PreparedReference) -> PreparedQu
         raise ValueError(
             f"query is {q.shape[1]}x{q.shape[0]}, references are {reference.width}x{reference.height}"
         )
-    q0 = q - q.mean()
-    energy = float(np.sum(q0 * q0))
-    spectrum = scipy.fft.rfft(q0.T, n=reference.fft_length, axis=0)  # (F, H)
-    np.conjugate(spectrum, out=spectrum)
-    return PreparedQuery(spectrum[:, :, None], energy, reference.width, reference.height, reference.fft_length)
+    mean, std = cv2.meanStdDev(q)
+    energy = float(std[0, 0]) ** 2 * q.size
+    if energy < FLAT_ENERGY:
+        energy = 0.0
+    length = reference.fft_length
+    padded = cv2.copyMakeBorder(q, 0, 0, 0, length - reference.width, cv2.BORDER_CONSTANT,
+                                value=float(mean[0, 0]))
+    spectrum = cv2.dft(padded, flags=_FORWARD_ROWS).view(np.complex128)[:, : length // 2 + 1, 0]
+    return PreparedQuery(np.ascontiguousarray(spectrum.T)[:, :, None], energy, reference.width,
+                         reference.height, length)
+
+
+def _scaled_numerators(reference: PreparedReference, query: PreparedQuery) -> np.ndarray:
+    """(K, 2D+1): each window's numerator over its norm, Σ(R_k − mean)(Q − mean) / ‖R_k − mean‖."""
+    if query.fft_length != reference.fft_length or query.width != reference.width:
+        raise ValueError("query was prepared for a different reference geometry")
+    length = reference.fft_length
+    cross = np.zeros((len(reference), length, 2))  # upper half unread: the inverse DFT is real
+    half = cross.view(np.complex128)[:, : length // 2 + 1, 0]
+    np.matmul(reference.spectra, query.spectrum, out=half.T[:, :, None])  # Σ_h conj(R̂)·Q̂
+    circular = cv2.dft(cross, flags=_INVERSE_ROWS)
+    return circular[:, 2 * reference.search_range_px::-1] * reference.inverse_norms
+
+
+def _first_best(curves: np.ndarray, best: np.ndarray, tolerance: float) -> np.ndarray:
+    """Index of the first value of each row within ``tolerance`` of that row's best ``best``."""
+    return np.argmax(curves >= (best - tolerance)[:, None], axis=1)
 
 
 def correlation_curves(reference: PreparedReference, query: PreparedQuery) -> np.ndarray:
     """(K, 2D+1) exact Pearson NCC of the query against each reference at every offset."""
-    if query.fft_length != reference.fft_length or query.width != reference.width:
-        raise ValueError("query was prepared for a different reference geometry")
-    cross = np.matmul(reference.spectra, query.spectrum_conj)[:, :, 0]  # (F, K): Σ_h R̂·conj(Q̂)
-    numerators = scipy.fft.irfft(cross, n=reference.fft_length, axis=0)[: 2 * reference.search_range_px + 1].T
+    curves = _scaled_numerators(reference, query)
     if query.energy <= 0.0:
-        return np.zeros_like(numerators)
-    curves = numerators * reference.inverse_norms
+        return np.zeros_like(curves)
     curves *= 1.0 / math.sqrt(query.energy)
     return np.clip(curves, -1.0, 1.0, out=curves)
 
@@ -155,28 +197,34 @@ def correlation_curves(reference: PreparedReference, query: PreparedQuery) -> np
 def match_many(reference: PreparedReference, query: PreparedQuery) -> list[MatchResult]:
     """Match the query against every image of ``reference``; one :class:`MatchResult` each."""
     curves = correlation_curves(reference, query)
-    best = np.argmax(curves, axis=1)  # ties → the first (most negative) offset, as the reference
+    peaks = curves.max(axis=1)
+    best = _first_best(curves, peaks, TIE_TOLERANCE)
     out = []
     d = reference.search_range_px
     for i, curve in enumerate(curves):
-        degenerate = query.energy == 0.0 or not np.any(reference.energies[i] > 0.0)
-        if degenerate:
+        if query.energy == 0.0 or not reference.textured[i]:
             out.append(MatchResult(0, 0.0, curve, True))
         else:
-            out.append(MatchResult(int(best[i]) - d, float(curve[best[i]]), curve, False))
+            out.append(MatchResult(int(best[i]) - d, float(peaks[i]), curve, False))
     return out
 
 
 def best_offsets(reference: PreparedReference, query: PreparedQuery) -> tuple[np.ndarray, np.ndarray]:
-    """Vectorised (offsets_px, correlations) of the query against every reference image."""
-    curves = correlation_curves(reference, query)
-    best = np.argmax(curves, axis=1)
-    corr = curves[np.arange(len(best)), best]
-    offsets = best - reference.search_range_px
-    if query.energy == 0.0:
-        offsets = np.zeros_like(offsets)
-    offsets[corr == 0.0] = 0
-    return offsets.astype(np.int64), corr
+    """Vectorised (offsets_px, correlations) of the query against every reference image.
+
+    The per-frame path, as :func:`match_many` without the curves: the best window is found before
+    the query's norm (a positive factor) is divided out, and only the K winners are scaled.
+    """
+    if query.energy <= 0.0:
+        k = len(reference)
+        return np.zeros(k, np.int64), np.zeros(k)
+    scaled = _scaled_numerators(reference, query)
+    query_norm = math.sqrt(query.energy)
+    corr = scaled.max(axis=1)
+    best = _first_best(scaled, corr, TIE_TOLERANCE * query_norm)
+    corr *= 1.0 / query_norm
+    offsets = (best - reference.search_range_px) * reference.textured
+    return offsets, np.maximum(np.minimum(corr, 1.0, out=corr), -1.0, out=corr)  # np.clip costs more
 
 
 def match(reference_image: np.ndarray, query_image: np.ndarray, search_range_px: int = 75) -> MatchResult:
