@@ -22,8 +22,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from retrace.core.localisation import RepeatLocaliser
 from retrace.core.planner_config import PlannerConfig
-from retrace.core.vision import prepare_query, prepare_reference, preprocess
-from retrace.core.vision.ncc import best_offsets
+from retrace.core.vision import prepare_reference, preprocess
+from retrace.core.vision.ncc import match_window
 
 DATA = Path(__file__).resolve().parents[1] / "tests" / "data" / "corridor"
 
@@ -95,9 +95,8 @@ def main(argv: list[str] | None = None) -> int:
     normalised_queries = [preprocess(q) for q in queries]
 
     def planner_match(i: int) -> tuple[np.ndarray, np.ndarray]:
-        lo = max(0, min(i, len(refs) - window))
-        sub = bank.window(lo, lo + window)  # as the localiser does
-        return best_offsets(sub, prepare_query(normalised_queries[i % len(queries)], sub))
+        lo = max(0, min(i, len(refs) - window))  # as the localiser does
+        return match_window(bank, normalised_queries[i % len(queries)], lo, lo + window)
 
     # Same answers as the reference (offsets exactly, correlations to 1e-9).
     for i in (5, 30, 50):
@@ -111,8 +110,7 @@ def main(argv: list[str] | None = None) -> int:
 
     def planner_match_with_preprocess(i: int) -> None:
         lo = max(0, min(i, len(refs) - window))
-        sub = bank.window(lo, lo + window)
-        best_offsets(sub, prepare_query(preprocess(queries[i]), sub))
+        match_window(bank, preprocess(queries[i]), lo, lo + window)
 
     full_s = timed(lambda: planner_match_with_preprocess(next(counter) % 60), args.frames)
     ref_s = timed(lambda: reference_matching(list(refs[10:10 + window]), normalised_queries[12],

@@ -23,7 +23,7 @@ from retrace.core.vision import (
     preprocess,
     to_grey,
 )
-from retrace.core.vision.ncc import best_offsets, correlation_curves
+from retrace.core.vision.ncc import best_offsets, correlation_curves, match_window
 from tests.planner.reference_impl import match_reference, ncc_sweep_reference, patch_normalise_loop
 
 RNG = np.random.default_rng(1234)
@@ -223,6 +223,14 @@ def test_fast_ncc_equals_pearson_on_random_images() -> None:
     for j in range(3):
         query = 0.7 * np.roll(refs[2 * j], 4 - 9 * j, axis=1) + 0.3 * random_norm(500 + j)
         assert_exact(refs, query)
+    for d in (0, 20, 57):  # other DFT lengths, odd ones included (135 for ±20)
+        assert_exact(refs[:3], query, d)
+    # the per-frame path on a window of a longer route is the same as matching that window
+    bank = prepare_reference(np.concatenate([refs, refs[::-1]]), 75)
+    offsets, correlations = match_window(bank, query, 4, 13)
+    window = bank.window(4, 13)
+    expected_offsets, expected_correlations = best_offsets(window, prepare_query(query, window))
+    assert np.array_equal(offsets, expected_offsets) and np.array_equal(correlations, expected_correlations)
 
 
 def test_fast_ncc_equals_pearson_on_real_images() -> None:

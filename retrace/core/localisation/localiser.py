@@ -31,7 +31,7 @@ from retrace.core.localisation.path import TaughtPath
 from retrace.core.localisation.reference import ReferenceSample, ReferenceState, advance_reference, hold_sample
 from retrace.core.localisation.se2 import Pose, compose, inverse, relative
 from retrace.core.planner_config import PlannerConfig
-from retrace.core.vision.ncc import PreparedReference, best_offsets, offset_to_rad, prepare_query
+from retrace.core.vision.ncc import PreparedReference, match_window, offset_to_rad
 
 IDLE, REPEATING, LOST, FINISHED = "idle", "repeating", "lost", "finished"
 #: Largest keyframe distance one frame's relocalisation pull acts on (keyframes).
@@ -178,8 +178,7 @@ class RepeatLocaliser:
         self._filtered_at = (stamp_ns, odom_pose)
 
     def _match(self, image: np.ndarray, indices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        bank = self.bank.window(int(indices[0]), int(indices[-1]) + 1)  # indices: always a range
-        return best_offsets(bank, prepare_query(image, bank))
+        return match_window(self.bank, image, int(indices[0]), int(indices[-1]) + 1)  # always a range
 
     # ------------------------------------------------------------------ odometry
     def on_odometry(self, stamp_ns: int, pose: Pose) -> ReferenceSample | None:

@@ -9,6 +9,7 @@ from retrace.core.vision.ncc import (
     PreparedReference,
     match,
     match_many,
+    match_window,
     offset_to_rad,
     prepare_query,
     prepare_reference,
@@ -16,6 +17,6 @@ from retrace.core.vision.ncc import (
 from retrace.core.vision.preprocess import area_resize, crop_rows, patch_normalise, preprocess, to_grey
 
 __all__ = [
-    "MatchResult", "PreparedReference", "area_resize", "crop_rows", "match", "match_many",
+    "MatchResult", "PreparedReference", "area_resize", "crop_rows", "match", "match_many", "match_window",
     "offset_to_rad", "patch_normalise", "prepare_query", "prepare_reference", "preprocess", "to_grey",
 ]

@@ -8,10 +8,11 @@ Exact Pearson NCC, computed fast. The numerators of every offset are one circula
 cross-correlation of length L ≥ W + D (wrapped products land in the zero padding): the rows'
 DFTs, the rows summed in the frequency domain as one batched matrix-vector product, and one
 inverse DFT per keyframe (the reference is stored shifted so that the windows are one reversed
-slice of it). The reference-window
-energies Σ(R_k − mean R_k)² do not depend on the query, so they are computed once per keyframe
-with the reference spectra. At this size a call's fixed cost outweighs its arithmetic, so a
-frame takes few calls: the query's mean needs no pass of its own (see :func:`prepare_reference`).
+slice of it). The reference-window energies Σ(R_k − mean R_k)² do not depend on the query, so
+they are computed once per keyframe with the reference spectra. At this size a call's fixed
+cost outweighs its arithmetic, so a frame (:func:`match_window`) is a dozen numpy/OpenCV calls:
+the query's mean needs no pass of its own (see :func:`prepare_reference`), nothing is copied
+that a strided view can serve, and no object is built per frame.
 """
 
 from __future__ import annotations
@@ -85,7 +86,7 @@ class PreparedReference:
 
 @dataclasses.dataclass(frozen=True)
 class PreparedQuery:
-    """A query image ready for matching: its row DFT as (F, H, 1) and its energy Σ(Q − mean Q)²."""
+    """A query image ready for matching: its row DFT as an (F, H, 1) view and its energy Σ(Q − mean Q)²."""
 
     spectrum: np.ndarray
     energy: float
@@ -149,8 +150,11 @@ def prepare_reference(images: np.ndarray, search_range_px: int = 75) -> Prepared
                              width, height, d, fft_length)
 
 
-def prepare_query(image: np.ndarray, reference: PreparedReference) -> PreparedQuery:
-    """A normalised (H, W) query image → :class:`PreparedQuery` for matching against ``reference``."""
+def _query_spectrum(image: np.ndarray, reference: PreparedReference) -> tuple[np.ndarray, float]:
+    """The query's row DFT as an (F, H, 1) view and its energy Σ(Q − mean Q)² (0 if flat).
+
+    The query is padded to L columns with its own mean (see :func:`prepare_reference`).
+    """
     q = np.asarray(image, dtype=np.float64)
     if q.shape != (reference.height, reference.width):
         raise ValueError(
@@ -158,36 +162,65 @@ def prepare_query(image: np.ndarray, reference: PreparedReference) -> PreparedQu
         )
     mean, std = cv2.meanStdDev(q)
     energy = float(std[0, 0]) ** 2 * q.size
-    if energy < FLAT_ENERGY:
-        energy = 0.0
     length = reference.fft_length
-    padded = cv2.copyMakeBorder(q, 0, 0, 0, length - reference.width, cv2.BORDER_CONSTANT,
-                                value=float(mean[0, 0]))
-    spectrum = cv2.dft(padded, flags=_FORWARD_ROWS).view(np.complex128)[:, : length // 2 + 1, 0]
-    return PreparedQuery(np.ascontiguousarray(spectrum.T)[:, :, None], energy, reference.width,
-                         reference.height, length)
+    padded = cv2.copyMakeBorder(q, 0, 0, 0, length - reference.width, cv2.BORDER_CONSTANT, value=mean[0, 0])
+    spectrum = cv2.dft(padded, flags=_FORWARD_ROWS).view(np.complex128)[:, : length // 2 + 1]
+    return spectrum.transpose(1, 0, 2), (energy if energy >= FLAT_ENERGY else 0.0)
 
 
-def _scaled_numerators(reference: PreparedReference, query: PreparedQuery) -> np.ndarray:
+def _scaled_numerators(spectra: np.ndarray, inverse_norms: np.ndarray, search_range_px: int, fft_length: int,
+                       query_spectrum: np.ndarray) -> np.ndarray:
     """(K, 2D+1): each window's numerator over its norm, Σ(R_k − mean)(Q − mean) / ‖R_k − mean‖."""
+    cross = np.zeros((spectra.shape[1], fft_length, 2))  # upper half unread: the inverse DFT is real
+    np.matmul(spectra, query_spectrum,  # Σ_h conj(R̂)·Q̂
+              out=cross.view(np.complex128)[:, : spectra.shape[0]].transpose(1, 0, 2))
+    return cv2.dft(cross, flags=_INVERSE_ROWS)[:, 2 * search_range_px::-1] * inverse_norms
+
+
+def _best(spectra: np.ndarray, inverse_norms: np.ndarray, textured: np.ndarray, search_range_px: int,
+          fft_length: int, query_spectrum: np.ndarray, energy: float) -> tuple[np.ndarray, np.ndarray]:
+    """(offsets_px, correlations) of the best window of each keyframe; ties → the lowest offset.
+
+    The best window is found before the query's norm (a positive factor) is divided out, and
+    only the K winners are scaled. A flat keyframe gives offset 0 (as :func:`match_many`).
+    """
+    if energy <= 0.0:
+        return np.zeros(len(textured), np.int64), np.zeros(len(textured))
+    scaled = _scaled_numerators(spectra, inverse_norms, search_range_px, fft_length, query_spectrum)
+    query_norm = math.sqrt(energy)
+    corr = scaled.max(axis=1)
+    best = np.argmax(scaled >= (corr - TIE_TOLERANCE * query_norm)[:, None], axis=1)
+    corr *= 1.0 / query_norm
+    np.minimum(corr, 1.0, out=corr)  # rounding; np.clip costs more per call
+    return (best - search_range_px) * textured, np.maximum(corr, -1.0, out=corr)
+
+
+def match_window(reference: PreparedReference, image: np.ndarray, start: int, stop: int
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """The per-frame path: (offsets_px, correlations) of a normalised (H, W) query against
+    keyframes start … stop−1, as :func:`best_offsets` on ``reference.window(start, stop)``."""
+    query_spectrum, energy = _query_spectrum(image, reference)
+    return _best(reference.spectra[:, start:stop], reference.inverse_norms[start:stop],
+                 reference.textured[start:stop], reference.search_range_px, reference.fft_length,
+                 query_spectrum, energy)
+
+
+def prepare_query(image: np.ndarray, reference: PreparedReference) -> PreparedQuery:
+    """A normalised (H, W) query image → :class:`PreparedQuery` for matching against ``reference``."""
+    spectrum, energy = _query_spectrum(image, reference)
+    return PreparedQuery(spectrum, energy, reference.width, reference.height, reference.fft_length)
+
+
+def _check_geometry(reference: PreparedReference, query: PreparedQuery) -> None:
     if query.fft_length != reference.fft_length or query.width != reference.width:
         raise ValueError("query was prepared for a different reference geometry")
-    length = reference.fft_length
-    cross = np.zeros((len(reference), length, 2))  # upper half unread: the inverse DFT is real
-    half = cross.view(np.complex128)[:, : length // 2 + 1, 0]
-    np.matmul(reference.spectra, query.spectrum, out=half.T[:, :, None])  # Σ_h conj(R̂)·Q̂
-    circular = cv2.dft(cross, flags=_INVERSE_ROWS)
-    return circular[:, 2 * reference.search_range_px::-1] * reference.inverse_norms
-
-
-def _first_best(curves: np.ndarray, best: np.ndarray, tolerance: float) -> np.ndarray:
-    """Index of the first value of each row within ``tolerance`` of that row's best ``best``."""
-    return np.argmax(curves >= (best - tolerance)[:, None], axis=1)
 
 
 def correlation_curves(reference: PreparedReference, query: PreparedQuery) -> np.ndarray:
     """(K, 2D+1) exact Pearson NCC of the query against each reference at every offset."""
-    curves = _scaled_numerators(reference, query)
+    _check_geometry(reference, query)
+    curves = _scaled_numerators(reference.spectra, reference.inverse_norms, reference.search_range_px,
+                                reference.fft_length, query.spectrum)
     if query.energy <= 0.0:
         return np.zeros_like(curves)
     curves *= 1.0 / math.sqrt(query.energy)
@@ -198,7 +231,7 @@ def match_many(reference: PreparedReference, query: PreparedQuery) -> list[Match
     """Match the query against every image of ``reference``; one :class:`MatchResult` each."""
     curves = correlation_curves(reference, query)
     peaks = curves.max(axis=1)
-    best = _first_best(curves, peaks, TIE_TOLERANCE)
+    best = np.argmax(curves >= (peaks - TIE_TOLERANCE)[:, None], axis=1)
     out = []
     d = reference.search_range_px
     for i, curve in enumerate(curves):
@@ -210,21 +243,10 @@ def match_many(reference: PreparedReference, query: PreparedQuery) -> list[Match
 
 
 def best_offsets(reference: PreparedReference, query: PreparedQuery) -> tuple[np.ndarray, np.ndarray]:
-    """Vectorised (offsets_px, correlations) of the query against every reference image.
-
-    The per-frame path, as :func:`match_many` without the curves: the best window is found before
-    the query's norm (a positive factor) is divided out, and only the K winners are scaled.
-    """
-    if query.energy <= 0.0:
-        k = len(reference)
-        return np.zeros(k, np.int64), np.zeros(k)
-    scaled = _scaled_numerators(reference, query)
-    query_norm = math.sqrt(query.energy)
-    corr = scaled.max(axis=1)
-    best = _first_best(scaled, corr, TIE_TOLERANCE * query_norm)
-    corr *= 1.0 / query_norm
-    offsets = (best - reference.search_range_px) * reference.textured
-    return offsets, np.maximum(np.minimum(corr, 1.0, out=corr), -1.0, out=corr)  # np.clip costs more
+    """Vectorised (offsets_px, correlations) of the query against every reference image."""
+    _check_geometry(reference, query)
+    return _best(reference.spectra, reference.inverse_norms, reference.textured, reference.search_range_px,
+                 reference.fft_length, query.spectrum, query.energy)
 
 
 def match(reference_image: np.ndarray, query_image: np.ndarray, search_range_px: int = 75) -> MatchResult:
