@@ -1,5 +1,6 @@
-"""Simulator benchmark: renderer frames/s, plant steps/s, odometry drift per terrain, and the
-achievable real-time factor of ``retrace sim`` + ``retrace jackal-driver`` + ``retrace camera``.
+"""Simulator benchmark: renderer frames/s, plant steps/s, odometry drift per terrain (and the
+scripted teach drive's drift over 44 m, against which indoor and wet grass are calibrated), and
+the achievable real-time factor of ``retrace sim`` + ``retrace jackal-driver`` + ``retrace camera``.
 
 Run:  python benchmarks/bench_sim.py            (about 60 s; prints tables)
       python benchmarks/bench_sim.py --quick    (fewer seeds, shorter process run)
@@ -23,6 +24,7 @@ from retrace import messages
 from retrace.bus import keys
 from retrace.bus.config import BusConfig
 from retrace.bus.session import Bus
+from retrace.demo.teach_drift import drive_teach
 from retrace.launch.supervisor import stop_processes
 from retrace.sim.appearance import Appearance
 from retrace.sim.renderer import CameraParams, render
@@ -87,6 +89,19 @@ def bench_drift(seeds: int) -> None:
                 yaw = sum(r[2] for r in runs) / seeds
                 cells.append(f"{name}: {d:5.2f} m / {yaw:5.1f}° ({dist:4.1f} m)")
             print(f"    {terrain:<10} " + " | ".join(cells))
+
+
+def bench_teach_drift(seeds: int) -> None:
+    """The calibration figure: the scripted teach drive's drift over the built-in route at 44 m."""
+    print(f"scripted teach drive, built-in route scaled to 44 m, wheel odometry (seeds 1–{seeds}):")
+    print("  paper (RTK, Section V-B): 0.502 m indoors, 0.904 m on wet grass")
+    for terrain in ("indoor", "wet-grass", "wet-grass-harsh"):
+        runs = [drive_teach(terrain, s) for s in range(1, seeds + 1)]
+        drift = [r.drift_m for r in runs]
+        mean = sum(drift) / seeds
+        std = math.sqrt(sum((d - mean) ** 2 for d in drift) / max(1, seeds - 1))
+        print(f"  {terrain:<16} drift {mean:5.2f} ± {std:4.2f} m   peaks: slip {max(r.slip_peak for r in runs):.3f}, "
+              f"skid {max(r.skid_peak_mps for r in runs):.3f} m/s")
 
 
 def _free_port() -> int:
@@ -158,6 +173,7 @@ def main() -> None:
     bench_renderer(1.0 if args.quick else 3.0)
     bench_plant(1.0)
     bench_drift(2 if args.quick else 4)
+    bench_teach_drift(2 if args.quick else 6)
     print(f"sim + jackal-driver + camera (115x44 at 10 Hz sim time) as processes on {os.cpu_count()} cores:")
     for rate in ("1", "4", "0"):
         bench_loop(5.0 if args.quick else 10.0, rate)

@@ -13,12 +13,14 @@ from pathlib import Path
 
 from retrace.demo.pipeline import DemoOptions
 from retrace.runtime.process import exit_on_sigterm
+from retrace.sim.terrain import DEMO_TERRAINS
 
 
 def build_parser() -> argparse.ArgumentParser:
     """Options of ``retrace demo``."""
     parser = argparse.ArgumentParser(prog="retrace demo", description=__doc__)
-    parser.add_argument("--terrain", choices=["indoor", "wet-grass"], default="indoor")
+    parser.add_argument("--terrain", choices=DEMO_TERRAINS, default="indoor",
+                        help="indoor (carpet), wet-grass, or wet-grass-harsh (a stress test; default indoor)")
     parser.add_argument("--speed", type=float, default=0.35, help="commanded repeat speed, m/s (default 0.35)")
     parser.add_argument("--controller", choices=["smc", "baseline"], default="smc")
     parser.add_argument("--rate", type=float, default=2.0,

@@ -1,8 +1,9 @@
 """``retrace eval``: the paper's evaluation as a sweep — SMC and baseline × 0.35 and 0.6 m/s ×
-indoor and wet grass × seeds, and the planner sensitivity analysis — through the full process
-pipeline; prints one table, writes one summary figure (OUT/eval.png), a Figure-4 per run and a
-JSON of everything. ``--compare ARGS`` runs an A/B instead: each seed's route repeated with the
-defaults and with the planner arguments ARGS, reported as paired differences.
+indoor, wet grass and harsh wet grass (a stress test) × seeds, and the planner sensitivity
+analysis — through the full process pipeline; prints one table, writes one summary figure
+(OUT/eval.png), a Figure-4 per run and a JSON of everything. ``--compare ARGS`` runs an A/B
+instead: each seed's route repeated with the defaults and with the planner arguments ARGS,
+reported as paired differences.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from pathlib import Path
 from retrace.core.metrics.comparison import format_comparison
 from retrace.demo.sweep import COMPARE_B, cases_of, compare_cases, comparison_of, paper_cases, run_sweep, write_results
 from retrace.runtime.process import exit_on_sigterm
+from retrace.sim.terrain import DEMO_TERRAINS
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -31,7 +33,7 @@ def build_parser() -> argparse.ArgumentParser:
     compare.add_argument("--compare", default=None, metavar="ARGS",
                          help="planner arguments of B, e.g. '--set heading_gain=0.05'; A is the defaults")
     compare.add_argument("--controller", default="smc", choices=("smc", "baseline"), help="default smc")
-    compare.add_argument("--terrain", default="indoor", choices=("indoor", "wet-grass"), help="default indoor")
+    compare.add_argument("--terrain", default="indoor", choices=DEMO_TERRAINS, help="default indoor")
     compare.add_argument("--speed", type=float, default=0.35, help="commanded speed, m/s (default 0.35)")
     parser.add_argument("--reevaluate", default=None, metavar="OUT",
                         help="run nothing: evaluate the recordings of the sweep in OUT again (after a "

@@ -119,6 +119,15 @@ def builtin_route() -> RoutePlan:
     ))
 
 
+def scaled(plan: RoutePlan, length_m: float) -> RoutePlan:
+    """The same plan stretched to ``length_m``: every straight and arc radius scaled, angles kept."""
+    if plan.length_m <= 0 or length_m <= 0:
+        raise ValueError(f"cannot scale a {plan.length_m:.2f} m plan to {length_m:.2f} m")
+    factor = length_m / plan.length_m
+    return dataclasses.replace(plan, segments=tuple(
+        dataclasses.replace(s, length_m=s.length_m * factor, radius_m=s.radius_m * factor) for s in plan.segments))
+
+
 def short_route() -> RoutePlan:
     """A short route for end-to-end tests (5.3 m: straights, a curve and turns on the spot)."""
     s, a, t = "straight", "arc", "turn"

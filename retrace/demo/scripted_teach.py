@@ -35,6 +35,12 @@ class FollowerState:
     done: bool = False
 
 
+def _part_end(path: PlannedPath, i: int) -> int:
+    """Last sample of the moving part after sample ``i``: the one before the next turn, or the end."""
+    turns_ahead = np.flatnonzero(path.turning[i + 2:])
+    return i + 1 + int(turns_ahead[0]) if len(turns_ahead) else len(path.x_m) - 1
+
+
 def teach_command(
     path: PlannedPath, state: FollowerState, x_m: float, y_m: float, yaw_rad: float,
     params: TeachDriveParams = TeachDriveParams(),
@@ -55,9 +61,7 @@ def teach_command(
         omega = float(np.clip(params.heading_gain * error, -params.turn_rate_radps, params.turn_rate_radps))
         return 0.0, omega, state
     # moving part: advance the index to the nearest sample ahead (monotone, within this part)
-    end = i + 1
-    while end + 1 < n and not path.turning[end + 1]:
-        end += 1
+    end = _part_end(path, i)
     window = slice(i, min(end, i + 100) + 1)
     d2 = (path.x_m[window] - x_m) ** 2 + (path.y_m[window] - y_m) ** 2
     i = i + int(np.argmin(d2))

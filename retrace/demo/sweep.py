@@ -22,6 +22,7 @@ from retrace.demo.evaluation import evaluate_demo
 from retrace.demo.figures import sweep_figure
 from retrace.demo.pipeline import DemoOptions, repeat, teach
 from retrace.processes.planner.repeat import build_parser as build_repeat_parser
+from retrace.sim.terrain import DEMO_TERRAINS
 
 
 @dataclasses.dataclass(frozen=True)
@@ -60,8 +61,9 @@ SENSITIVITY: tuple[tuple[str, tuple[str, ...], tuple[str, ...]], ...] = (
 
 
 def paper_cases(seeds: list[int], sensitivity: bool = True) -> list[EvalCase]:
-    """SMC and baseline × 0.35, 0.6 m/s × indoor, wet grass × seeds; then the sensitivity runs."""
-    cases = [EvalCase("main", c, v, t, s) for t in ("indoor", "wet-grass") for v in (0.35, 0.6)
+    """SMC and baseline × 0.35, 0.6 m/s × indoor, wet grass, harsh wet grass × seeds; then the
+    sensitivity runs."""
+    cases = [EvalCase("main", c, v, t, s) for t in DEMO_TERRAINS for v in (0.35, 0.6)
              for c in ("smc", "baseline") for s in seeds]
     if sensitivity:
         cases += [EvalCase(f"sensitivity {name}", "smc", 0.35, "indoor", s, p, te)

@@ -38,24 +38,29 @@ class TerrainParams:
 #: Every layer off: the true motion is exactly the paper's eq. (1) with the plant's x0.
 NO_SLIP = TerrainParams("none", 0.0, 0.0, 1.0, 0.0, 1.0, 1.0, 0.0, k_icr_s2_per_rad=0.0)
 
-#: The terrain table of ssmr-model-and-sim.md §7.6. Wet grass: 25 % slip and 0.1 m/s skid as the
-#: paper states (Section V-B); carpet is where the paper's indoor runs were; the rest are design
-#: defaults.
+#: The terrain table of ssmr-model-and-sim.md §7.6, with indoor and wet grass calibrated to the
+#: teach drift the paper measured with RTK ground truth (Section V-B): 0.502 m indoors and 0.904 m
+#: on wet grass over its 44 m route. Measured by retrace.demo.teach_drift on the built-in route
+#: scaled to 44 m (mean over seeds; figures in the README). The rest are design defaults.
 TERRAINS: dict[str, TerrainParams] = {
     "none": NO_SLIP,
     "hard-floor": TerrainParams("hard-floor", 0.01, 0.005, 2.0, 0.005, 0.5, 1.00, 0.005),
-    # carpet: χ = 1.02 instead of the table's 1.05 (both design values), chosen so that wheel
-    # odometry drifts ~0.8 m over a 40 m route, the order of the paper's 0.50 m indoors
-    "indoor": TerrainParams("indoor", 0.02, 0.01, 2.0, 0.01, 0.5, 1.02, 0.01),
+    # carpet, where the paper's indoor runs were: χ = 1.015 instead of the table's 1.05 (both
+    # design values) gives the paper's 0.50 m; the heading error of χ is most of the drift
+    "indoor": TerrainParams("indoor", 0.02, 0.01, 2.0, 0.01, 0.5, 1.015, 0.01),
     "dry-grass": TerrainParams("dry-grass", 0.07, 0.03, 1.5, 0.03, 0.5, 1.15, 0.02),
     "gravel": TerrainParams("gravel", 0.10, 0.04, 1.0, 0.05, 0.5, 1.20, 0.03),
-    # wet grass: T_skid = 0.02 s instead of the table's 0.5 s (a design value). The paper's
-    # 100 mm/s skid with T_skid = 0.5 s integrates to ~1.2 m of lateral drift (1σ) over its 44 m
-    # teach, more than the whole 0.904 m drift it reports; 0.02 s (bump-driven jitter) leaves
-    # ~0.25 m. With 0.5 s every simulated repeat was lost within 25 m, whatever the controller.
-    "wet-grass": TerrainParams("wet-grass", 0.25, 0.08, 1.0, 0.10, 0.02, 1.30, 0.04),
+    # wet grass: the paper's "25 % slippage and 100 mm/s skidding" (literature figures it cites)
+    # are the peaks over a drive, not the means; χ = 1.02, since the table's 1.30 alone would
+    # turn the odometry's heading by (χ − 1)·360° = 108° over the route's loop
+    "wet-grass": TerrainParams("wet-grass", 0.05, 0.05, 1.0, 0.022, 0.2, 1.02, 0.04),
+    # the table's wet grass (25 % mean slip, σ_skid 0.1 m/s, χ 1.30) as a stress test, with
+    # T_skid = 0.02 s (bump-driven jitter): with the table's 0.5 s every repeat was lost
+    "wet-grass-harsh": TerrainParams("wet-grass-harsh", 0.25, 0.08, 1.0, 0.10, 0.02, 1.30, 0.04),
 }
 TERRAINS["carpet"] = dataclasses.replace(TERRAINS["indoor"], name="carpet")
+#: The terrains of `retrace demo` and `retrace eval`: the paper's two, then the stress test.
+DEMO_TERRAINS = ("indoor", "wet-grass", "wet-grass-harsh")
 
 
 def terrain(name: str) -> TerrainParams:

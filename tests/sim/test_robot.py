@@ -89,7 +89,7 @@ def test_same_seed_same_trajectory_other_seed_other_trajectory() -> None:
 
 
 def test_wheel_travel_does_not_see_slip() -> None:
-    robot = SimulatedRobot("wet-grass", seed=1, odom_noise=OdometryNoise(0, 0))
+    robot = SimulatedRobot("wet-grass-harsh", seed=1, odom_noise=OdometryNoise(0, 0))
     for _ in range(4000):  # 20 s at 0.5 m/s
         robot.step(0.5, 0.0)
     reading = robot.wheel_reading()
@@ -97,7 +97,7 @@ def test_wheel_travel_does_not_see_slip() -> None:
     true_distance = robot.distance_m
     model_distance = 20 * 0.5 / ssmr.PLANT_PARAMS.c4 - 0.5 * ssmr.PLANT_PARAMS.c1 / ssmr.PLANT_PARAMS.c4**2
     assert wheel_distance == pytest.approx(model_distance, rel=0.01)  # eq. (2) alone
-    assert 0.6 < true_distance / wheel_distance < 0.9  # ~25 % slip on wet grass
+    assert 0.6 < true_distance / wheel_distance < 0.9  # ~25 % mean slip
     assert robot.odometry().x_m == pytest.approx(wheel_distance, rel=1e-3)
 
 
@@ -121,14 +121,14 @@ def test_nan_and_huge_references_never_reach_the_state() -> None:
 
 
 def test_terrain_patch_switches_the_layers() -> None:
-    tmap = TerrainMap("indoor", (TerrainPatch("wet-grass", 2.0, -5.0, 50.0, 5.0),))
+    tmap = TerrainMap("indoor", (TerrainPatch("wet-grass-harsh", 2.0, -5.0, 50.0, 5.0),))
     robot = SimulatedRobot(tmap, seed=2)
     names = []
     for _ in range(2400):
         robot.step(0.5, 0.0)
         names.append(robot.ground_truth().terrain)
-    assert names[0] == "indoor" and names[-1] == "wet-grass"
-    assert robot.slip.slip > 0.1  # relaxed towards the wet-grass mean
+    assert names[0] == "indoor" and names[-1] == "wet-grass-harsh"
+    assert robot.slip.slip > 0.1  # relaxed towards the patch's 25 % mean
     with pytest.raises(ValueError, match="unknown terrain"):
         terrain("ice")
 
@@ -161,13 +161,15 @@ def route_drift(terrain_name: str, seed: int) -> tuple[float, float]:
 
 def test_drift_grows_with_slip_and_is_of_the_papers_order() -> None:
     drift = {}
-    for name in ("indoor", "wet-grass"):
+    for name in ("indoor", "wet-grass", "wet-grass-harsh"):
         runs = [route_drift(name, seed) for seed in (1, 2)]
         drift[name] = sum(d for d, _ in runs) / len(runs)
         assert all(25 < dist < 45 for _, dist in runs)
-    # the paper: 0.50 m on carpet over its routes; wet grass drifts more (+80 % in the paper)
+    # the paper: 0.50 m on carpet over its routes (the calibration on its 44 m teach route is
+    # tests/demo/test_teach_drift.py); wet grass drifts more, the stress test far more
     assert 0.1 < drift["indoor"] < 2.5
-    assert drift["wet-grass"] > 1.8 * drift["indoor"]
+    assert drift["wet-grass"] > 1.2 * drift["indoor"]
+    assert drift["wet-grass-harsh"] > 4 * drift["wet-grass"]
 
 
 def test_world_file_terrain_patches_reach_the_plant() -> None:
