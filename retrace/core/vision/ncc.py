@@ -189,7 +189,7 @@ def _best(spectra: np.ndarray, inverse_norms: np.ndarray, textured: np.ndarray, 
     scaled = _scaled_numerators(spectra, inverse_norms, search_range_px, fft_length, query_spectrum)
     query_norm = math.sqrt(energy)
     corr = scaled.max(axis=1)
-    best = np.argmax(scaled >= (corr - TIE_TOLERANCE * query_norm)[:, None], axis=1)
+    best = (scaled >= (corr - TIE_TOLERANCE * query_norm)[:, None]).argmax(axis=1)
     corr *= 1.0 / query_norm
     np.minimum(corr, 1.0, out=corr)  # rounding; np.clip costs more per call
     return (best - search_range_px) * textured, np.maximum(corr, -1.0, out=corr)
