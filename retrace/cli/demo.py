@@ -35,12 +35,14 @@ def run_folder(text: str) -> Path:
     if path.is_dir() and any(path.iterdir()):
         raise argparse.ArgumentTypeError(f"{text} already holds files (give a new or empty folder)")
     return path
+from retrace.sim.terrain import DEMO_TERRAINS
 
 
 def build_parser() -> argparse.ArgumentParser:
     """Options of ``retrace demo``."""
     parser = ArgumentParser(prog="retrace demo", description=plain(__doc__))
-    parser.add_argument("--terrain", choices=["indoor", "wet-grass"], default="indoor")
+    parser.add_argument("--terrain", choices=DEMO_TERRAINS, default="indoor",
+                        help="indoor (carpet), wet-grass, or wet-grass-harsh (a stress test; default indoor)")
     parser.add_argument("--speed", type=float_up_to(MAX_SPEED_MPS, "m/s"), default=0.35,
                         help=f"commanded repeat speed, m/s, up to the Jackal's {MAX_SPEED_MPS:g} (default 0.35)")
     parser.add_argument("--controller", choices=["smc", "baseline"], default="smc")
