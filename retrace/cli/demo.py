@@ -27,6 +27,7 @@ from retrace.runtime.arguments import (
     positive_float,
 )
 from retrace.runtime.help_text import plain
+from retrace.sim.terrain import DEMO_TERRAINS
 
 
 def run_folder(text: str) -> Path:
@@ -35,7 +36,6 @@ def run_folder(text: str) -> Path:
     if path.is_dir() and any(path.iterdir()):
         raise argparse.ArgumentTypeError(f"{text} already holds files (give a new or empty folder)")
     return path
-from retrace.sim.terrain import DEMO_TERRAINS
 
 
 def build_parser() -> argparse.ArgumentParser:
