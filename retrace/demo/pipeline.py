@@ -33,6 +33,7 @@ from retrace.bus.session import Bus
 from retrace.demo.health import RunHealth
 from retrace.launch.supervisor import die_with_parent, kill, wait_exit
 from retrace.runtime import interrupts
+from retrace.sim.route_plan import plan_from_name
 
 
 @dataclasses.dataclass(frozen=True)
@@ -243,8 +244,6 @@ BASELINE_EXTRA_LOOKAHEAD_M = 0.24
 
 def teach(opts: DemoOptions, route_dir: Path, progress: ProgressFn) -> PhaseResult:
     """Run the teach phase into ``route_dir``; returns its recording (teach.mcap) and health."""
-    from retrace.processes.scripted_teacher.process import plan_from_name
-
     plan = plan_from_name(opts.route)
     robot = f"demo{os.getpid()}t"
     env = _environment(opts.run_dir, robot)
@@ -280,8 +279,6 @@ def repeat(opts: DemoOptions, route_dir: Path, progress: ProgressFn, name: str =
     """Run the repeat phase; returns its recording (<name>.mcap), whether the planner finished
     and the run's health. ``on_start(env)`` is called once its processes are started, with the
     environment that reaches its namespace (to watch or disturb the run from outside)."""
-    from retrace.processes.scripted_teacher.process import plan_from_name
-
     plan = plan_from_name(opts.route)
     robot = f"demo{os.getpid()}r"
     env = _environment(opts.run_dir, robot)

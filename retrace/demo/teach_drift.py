@@ -11,9 +11,9 @@ import dataclasses
 import math
 
 from retrace.core.ssmr import wrap_angle
-from retrace.demo.route_plan import RoutePlan, builtin_route, expand, scaled
-from retrace.demo.scripted_teach import FollowerState, TeachDriveParams, teach_command
 from retrace.sim.robot import STEP_S, SimulatedRobot
+from retrace.sim.route_plan import RoutePlan, builtin_route, expand, scaled
+from retrace.sim.scripted_drive import FollowerState, TeachDriveParams, teach_command
 from retrace.sim.terrain import motion_gate
 
 #: Length of the paper's outdoor teach route (Section V-B).

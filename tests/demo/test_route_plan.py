@@ -7,10 +7,10 @@ import math
 import numpy as np
 import pytest
 
-from retrace.demo.route_plan import Segment, builtin_route, expand, load_route_plan, short_route
-from retrace.demo.scripted_teach import FollowerState, teach_command
 from retrace.sim.renderer import cast_rays
 from retrace.sim.robot import SimulatedRobot
+from retrace.sim.route_plan import Segment, builtin_route, expand, load_route_plan, short_route
+from retrace.sim.scripted_drive import FollowerState, teach_command
 from retrace.sim.world import load_world
 
 ROBOT_CLEARANCE_M = 0.35  # the Jackal's half-diagonal (0.508 × 0.430 m) plus a margin
@@ -34,7 +34,7 @@ def test_route_keeps_clear_of_the_default_world(plan) -> None:
 
 
 def test_expand_geometry() -> None:
-    from retrace.demo.route_plan import RoutePlan
+    from retrace.sim.route_plan import RoutePlan
 
     plan = RoutePlan(0.0, 0.0, 0.0, (Segment("straight", length_m=1.0), Segment("arc", radius_m=1.0, angle_deg=90),
                                      Segment("turn", angle_deg=-90)))

@@ -13,14 +13,14 @@ import dataclasses
 
 from retrace import messages
 from retrace.bus import keys
-from retrace.demo.route_plan import builtin_route, expand, load_route_plan, short_route
-from retrace.demo.scripted_teach import FollowerState, TeachDriveParams, teach_command
 from retrace.jackal.kinematics import MAX_SPEED_MPS
 from retrace.runtime.arguments import ArgumentParser, float_up_to
 from retrace.runtime.help_text import plain
 from retrace.runtime.inputs import Inputs, fifo
 from retrace.runtime.pace import PaceReporter
 from retrace.runtime.process import ProcessRuntime, add_process_arguments
+from retrace.sim.route_plan import expand, plan_from_name
+from retrace.sim.scripted_drive import FollowerState, TeachDriveParams, teach_command
 
 RATE_HZ = 50.0
 GROUND_TRUTH_TIMEOUT_S = 1.0
@@ -35,15 +35,6 @@ def build_parser() -> argparse.ArgumentParser:
                         help="driving speed")
     add_process_arguments(parser, default_name="teach-drive")
     return parser
-
-
-def plan_from_name(name: str):
-    """The route plan called ``name`` (builtin, short) or read from a file."""
-    if name == "builtin":
-        return builtin_route()
-    if name == "short":
-        return short_route()
-    return load_route_plan(name)
 
 
 def route_plan(text: str) -> str:

@@ -12,7 +12,7 @@ import math
 import numpy as np
 
 from retrace.core.ssmr import wrap_angle
-from retrace.demo.route_plan import PlannedPath
+from retrace.sim.route_plan import PlannedPath
 
 
 @dataclasses.dataclass(frozen=True)

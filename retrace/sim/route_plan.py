@@ -165,3 +165,13 @@ def load_route_plan(path: str | Path) -> RoutePlan:
         raise ValueError(f"{path}: not a route plan (it is {plan.length_m:.1f} m long; "
                          f"0 to {MAX_PLAN_LENGTH_M:.0f} m allowed)")
     return plan
+
+
+#: The route plans that have a name (``--route builtin`` or ``--route short``); anything else is a file.
+NAMED_PLANS = {"builtin": builtin_route, "short": short_route}
+
+
+def plan_from_name(name: str) -> RoutePlan:
+    """The route plan called ``name`` (builtin, short) or read from the TOML file ``name``."""
+    named = NAMED_PLANS.get(name)
+    return named() if named is not None else load_route_plan(name)
