@@ -11,9 +11,9 @@ import sys
 import time
 from pathlib import Path
 
+from retrace.camera.latency import MAX_LATENCY_MS
 from retrace.demo.pipeline import DemoError, DemoOptions
 from retrace.jackal.kinematics import MAX_SPEED_MPS
-from retrace.processes.camera.latency import MAX_LATENCY_MS
 from retrace.processes.scripted_teacher.process import route_plan
 from retrace.runtime import interrupts
 from retrace.runtime.arguments import (

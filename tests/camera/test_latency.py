@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from retrace.processes.camera.latency import FrameDelay
+from retrace.camera.latency import FrameDelay
 
 MS = 1_000_000
 

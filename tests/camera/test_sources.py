@@ -10,8 +10,8 @@ import pytest
 
 from retrace import messages
 from retrace.bus import keys
-from retrace.processes.camera.encoding import FrameError, encode_frame, to_size
-from retrace.processes.camera.sources import CaptureSource, FolderSource, parse_source
+from retrace.camera.frames import FrameError, encode_frame, to_size
+from retrace.camera.sources import CaptureSource, FolderSource, parse_source
 from tests.conftest import wait_for
 
 

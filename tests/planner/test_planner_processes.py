@@ -13,7 +13,7 @@ import pytest
 
 from retrace import messages
 from retrace.bus import keys
-from retrace.processes.planner.frames import encode_frame
+from retrace.camera.frames import image_message
 from retrace.route import load_route
 from tests.conftest import wait_for
 from tests.planner.corridor import DATA
@@ -40,7 +40,7 @@ class Feeder:
                                              0.3, 0.0, x_m, x_m, 0.3, 0.3))
 
     def image(self, stamp_ns: int, frame: np.ndarray, encoding: str = "jpeg") -> None:
-        self.camera.put(encode_frame(frame, self.camera.next_seq(), stamp_ns, encoding))
+        self.camera.put(image_message(frame, self.camera.next_seq(), stamp_ns, encoding))
 
 
 class Collector:

@@ -27,10 +27,10 @@ import numpy as np
 
 from retrace import messages
 from retrace.bus import keys
+from retrace.camera.frames import FrameError, encode_frame, to_size
+from retrace.camera.latency import MAX_LATENCY_MS, FrameDelay
+from retrace.camera.sources import CaptureSource, FolderSource, FrameSource, SimSource, parse_source
 from retrace.core.planner_config import CameraSettings, ConfigError
-from retrace.processes.camera.encoding import FrameError, encode_frame, to_size
-from retrace.processes.camera.latency import MAX_LATENCY_MS, FrameDelay
-from retrace.processes.camera.sources import CaptureSource, FolderSource, FrameSource, SimSource, parse_source
 from retrace.runtime.arguments import ArgumentParser, float_in, int_in, positive_float, positive_int
 from retrace.runtime.help_text import plain
 from retrace.runtime.pace import PaceReporter

@@ -26,11 +26,11 @@ import numpy as np
 
 from retrace import messages
 from retrace.bus import keys
+from retrace.camera.frames import FrameError, camera_settings, decode_frame, says_anything
 from retrace.core.freshness import StampJumps
 from retrace.core.localisation import CorrectionResult, ReferenceSample, RepeatLocaliser
 from retrace.core.localisation.input_order import Frame, InputOrder, Odometry
 from retrace.core.planner_config import ConfigError, add_config_arguments, config_from_args
-from retrace.processes.planner.frames import FrameError, camera_settings, decode_frame, says_anything
 from retrace.processes.planner.setup import setup_message
 from retrace.route.bank import normalise_frame, prepare_route
 from retrace.route.format import RouteError, load_route

@@ -15,11 +15,11 @@ import sys
 
 from retrace import messages
 from retrace.bus import keys
+from retrace.camera.frames import FrameError, camera_settings, decode_frame, says_anything
 from retrace.core.localisation.input_order import InputOrder, Odometry
 from retrace.core.localisation.keyframes import keyframe_due, zeroed
 from retrace.core.localisation.odometry_history import OdometryHistory
 from retrace.core.planner_config import ConfigError, add_config_arguments, config_from_args
-from retrace.processes.planner.frames import FrameError, camera_settings, decode_frame, says_anything
 from retrace.processes.planner.repeat import merged_by_stamp
 from retrace.route.format import RouteError, RouteWriter
 from retrace.runtime.arguments import ArgumentParser
