@@ -20,6 +20,7 @@ from typing import Any
 import zenoh
 
 from retrace.bus.config import BusConfig, build_zenoh_config
+from retrace.bus.log_limit import RateLimitedLog
 from retrace.bus.session import Counters
 from retrace.ros2 import liveliness, names, types
 from retrace.ros2.attachment import Attachment, AttachmentError, SequenceTracker, decode_attachment
@@ -82,7 +83,7 @@ class Ros2Node:
         self.entity = liveliness.node(domain_id, self.zid, 0, self.namespace, node_name)
         self._keep: list[Any] = []
         self._next_entity_id = 1
-        self._log_at: dict[str, float] = {}
+        self._limited_log = RateLimitedLog(log)
         self.tokens: list[str] = []
         if profile == names.RMW_ZENOH:
             self._declare_token(self.entity)
@@ -159,10 +160,8 @@ class Ros2Node:
 
     def _refuse(self, counter: str, key: str, why: str) -> None:
         self.counters.add(counter)
-        now = time.monotonic()
-        if now - self._log_at.get(counter + key, -1e9) > 1.0:  # one line a second per reason and key
-            self._log_at[counter + key] = now
-            log.warning("dropped a sample on %s: %s (%s so far: %d)", key, why, counter, self.counters[counter])
+        self._limited_log.warning(counter + key, "dropped a sample on %s: %s (%s so far: %d)", key, why, counter,
+                                  self.counters[counter])
 
     def close(self) -> None:
         """Undeclare the endpoints and tokens (the session is the caller's)."""

@@ -24,6 +24,7 @@ import zenoh
 from retrace import messages
 from retrace.bus.config import DEFAULT_LEASE_MS, BusConfig, build_zenoh_config
 from retrace.bus.keys import Keys
+from retrace.bus.log_limit import RateLimitedLog
 
 log = logging.getLogger("retrace.bus")
 M = TypeVar("M", bound=messages.Message)
@@ -132,7 +133,7 @@ class Bus:
         self._keep: list[Any] = []  # declared Zenoh objects live as long as the bus (pitfall 10)
         #: Keys this bus publishes and key expressions it subscribes to (shown by `retrace topic`).
         self.declared: dict[str, set[str]] = {"publishes": set(), "subscribes": set()}
-        self._reject_log_at: dict[str, float] = {}
+        self.limited_log = RateLimitedLog(log)  # a flood of bad samples: a line a second per key
         self._closed = False
         _OPEN.add(self)
 
@@ -223,11 +224,8 @@ class Bus:
         except messages.MessageError as exc:
             self.counters.add("rejected")
             key = str(sample.key_expr)
-            now = time.monotonic()
-            if now - self._reject_log_at.get(key, -1e9) > 1.0:  # at most one line a second per key
-                self._reject_log_at[key] = now
-                log.warning("rejected a message on %s: %s (rejected so far: %d)",
-                            key, exc, self.counters["rejected"])
+            self.limited_log.warning(f"rejected {key}", "rejected a message on %s: %s (rejected so far: %d)",
+                                     key, exc, self.counters["rejected"])
             return None
 
     def keep(self, declared: Any) -> None:

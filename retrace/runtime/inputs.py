@@ -13,7 +13,6 @@ import collections
 import dataclasses
 import logging
 import threading
-import time
 from typing import Generic, TypeVar
 
 import zenoh
@@ -52,7 +51,6 @@ class Input(Generic[M]):
         self._inputs = inputs
         self._queue: collections.deque[tuple[bytes, str]] = collections.deque()
         self.dropped = 0
-        self._reject_log_at = -1e9
 
     def _put(self, payload: bytes, key: str) -> None:  # zenoh thread, under the inputs' lock
         if len(self._queue) >= self.policy.capacity:
@@ -82,11 +80,8 @@ class Input(Generic[M]):
                 out.append((messages.decode(self.cls, payload), key))
             except messages.MessageError as exc:
                 counters.add("rejected")
-                now = time.monotonic()
-                if now - self._reject_log_at > 1.0:  # at most one line a second per input
-                    self._reject_log_at = now
-                    log.warning("rejected a message on %s: %s (rejected so far: %d)", key, exc,
-                                counters["rejected"])
+                self._inputs.bus.limited_log.warning(f"rejected {self.name}", "rejected a message on %s: %s "
+                                                     "(rejected so far: %d)", key, exc, counters["rejected"])
         return out
 
     def __len__(self) -> int:

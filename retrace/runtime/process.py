@@ -23,6 +23,7 @@ import zenoh
 from retrace import messages
 from retrace.bus import keys as keymod
 from retrace.bus.config import BusConfig
+from retrace.bus.log_limit import RateLimitedLog
 from retrace.bus.session import Bus
 from retrace.runtime.arguments import namespace
 from retrace.runtime.clock import BusClock, Clock, WallClock
@@ -93,6 +94,8 @@ class ProcessRuntime:
         self.name = keymod.check_chunk(args.name or kind)
         setup_logging(args.log_level, f"{self.kind}/{self.name}")
         self.log = logging.getLogger(f"retrace.{self.kind}")
+        #: Lines that may repeat every tick or every message: at most one a second per reason.
+        self.limited_log = RateLimitedLog(self.log)
         self.stop_event = threading.Event()
         #: Set by a second SIGINT/SIGTERM: whatever this process is still stopping, kill it now.
         self.hurry = threading.Event()

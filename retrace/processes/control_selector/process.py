@@ -73,7 +73,6 @@ class Selector:
         self.clock_s: Callable[[], float] = ((lambda: runtime.now_ns() / 1e9) if runtime.sim_time
                                              else time.monotonic)
         self.max_age_ns, self.max_ahead_ns = round(max_age_s * 1e9), round(max_ahead_s * 1e9)
-        self._refusal_logged_at: dict[str, float] = {}
         self.fallback, self.timeout_s, self.initial = fallback, input_timeout_s, initial
         self.lock = threading.Lock()
         self.active: str | None = None
@@ -95,10 +94,7 @@ class Selector:
         if problem is not None:
             counter, why = problem
             self.runtime.counters.add(f"{counter}_commands_refused")
-            now = time.monotonic()
-            if now - self._refusal_logged_at.get(counter, -1e9) > 1.0:  # a line a second per kind
-                self._refusal_logged_at[counter] = now
-                self.log.warning("refused a command from %s: %s", name, why)
+            self.runtime.limited_log.warning(counter, "refused a command from %s: %s", name, why)
             return
         with self.lock:
             self.last_rx[name] = self.clock_s()

@@ -103,7 +103,6 @@ class Controller:
         self.applied = ZERO
         self.applied_source = ""
         self.active_name = ""
-        self._logged_at: dict[str, float] = {}
 
     # bus callbacks: store and return
     def on_odom(self, message: messages.WheelOdometry) -> None:
@@ -184,12 +183,9 @@ class Controller:
         return command
 
     def _log_problem(self, problem: str, active: bool) -> None:
-        kind = problem.split(" ")[0] + problem.split(" ")[1]
-        now = time.monotonic()
-        if now - self._logged_at.get(kind, -1e9) > 1.0:  # one line a second per kind of reason
-            self._logged_at[kind] = now
-            level = self.runtime.log.warning if active else self.runtime.log.info
-            level("commanding zero: %s", problem)
+        kind = problem.split(" ")[0] + problem.split(" ")[1]  # one line a second per kind of reason
+        limited = self.runtime.limited_log
+        (limited.warning if active else limited.info)(kind, "commanding zero: %s", problem)
 
 
 #: --trigger reference: odometry messages kept to pair with the references that answer them.

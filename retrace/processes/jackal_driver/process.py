@@ -28,7 +28,6 @@ from __future__ import annotations
 import argparse
 import collections
 import contextlib
-import logging
 import math
 import os
 import select
@@ -105,31 +104,13 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-class RateLimitedLog:
-    """At most one line per key per interval, with how many were suppressed."""
-
-    def __init__(self, log: logging.Logger, interval_s: float = 1.0) -> None:
-        self.log, self.interval_s = log, interval_s
-        self._last: dict[str, float] = {}
-        self._suppressed: collections.Counter[str] = collections.Counter()
-
-    def warning(self, key: str, text: str, *args: object) -> None:
-        now = time.monotonic()
-        if now - self._last.get(key, -1e9) >= self.interval_s:
-            extra = self._suppressed.pop(key, 0)
-            self._last[key] = now
-            self.log.warning(text + (f" (+{extra} similar)" if extra else ""), *args)
-        else:
-            self._suppressed[key] += 1
-
-
 class JackalDriver:
     """Serial loop on the main thread; commands arrive on a Zenoh callback thread."""
 
     def __init__(self, runtime: ProcessRuntime, args: argparse.Namespace) -> None:
         self.runtime, self.args = runtime, args
         self.log = runtime.log
-        self.warn = RateLimitedLog(self.log)
+        self.warn = runtime.limited_log
         self.counters = runtime.counters
         self.sim_time = bool(args.sim_time)
         self.period_s = 1.0 / args.drive_rate_hz

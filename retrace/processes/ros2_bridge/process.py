@@ -114,7 +114,7 @@ class Bridge:
 
     def __init__(self, runtime: ProcessRuntime, node: Ros2Node, args: argparse.Namespace) -> None:
         self.runtime, self.node, self.args = runtime, node, args
-        self.log, self.counters = runtime.log, runtime.counters
+        self.log, self.counters, self.warn = runtime.log, runtime.counters, runtime.limited_log.warning
         self.sim_time = bool(args.sim_time)
         self.max_age_ns = round((args.max_age_s if args.max_age_s is not None else args.watchdog_s) * 1e9)
         self.zero_period_s = 1.0 / args.rate_hz
@@ -124,7 +124,6 @@ class Bridge:
         self.lock = threading.Lock()  # gate and command publisher: a zero never overtakes a command
         self._tripped = True
         self._last_zero_s = -math.inf
-        self._last_log: dict[str, float] = {}
         self.cmd_pub = node.publisher(args.cmd_vel_topic, types.TWIST if args.unstamped else types.TWIST_STAMPED,
                                       express=True) if args.cmd_vel_topic else None
         self.odom_pub = runtime.bus.publisher(keys.ODOM, messages.WheelOdometry)
@@ -152,12 +151,6 @@ class Bridge:
         for name in SHOWN_COUNTERS:
             self.counters.add(name, 0)
 
-    def _warn(self, key: str, text: str, *values: object) -> None:
-        now = time.monotonic()
-        if now - self._last_log.get(key, -math.inf) >= 1.0:
-            self._last_log[key] = now
-            self.log.warning(text, *values)
-
     # ------------------------------------------------------------------ commands: retrace → ROS 2
     def on_command(self, command: messages.VelocityCommand) -> None:
         """Forward a fresh command at once, stamped with its own stamp."""
@@ -165,15 +158,15 @@ class Bridge:
         age_ns = now_ns - command.stamp_ns
         if abs(age_ns) > self.max_age_ns:
             self.counters.add("rejected_commands")
-            self._warn("stale", "refused a command stamped %+.3f s from this clock (limit %.3f s): "
-                       "are the clocks of this machine and the controller's in sync?", -age_ns / 1e9,
-                       self.max_age_ns / 1e9)
+            self.warn("stale", "refused a command stamped %+.3f s from this clock (limit %.3f s): "
+                      "are the clocks of this machine and the controller's in sync?", -age_ns / 1e9,
+                      self.max_age_ns / 1e9)
             return
         with self.lock:
             reason = self.gate.offer(command, now_ns / 1e9, wall_s)
             if reason is not None:
                 self.counters.add("rejected_commands")
-                self._warn("gate", "refused a command: %s", reason)
+                self.warn("gate", "refused a command: %s", reason)
                 return
             if self._send(command.vx_mps, command.omega_radps, command.stamp_ns, command.frame_id):
                 self.counters.add("forwarded_commands")
@@ -187,7 +180,7 @@ class Bridge:
                        else convert.twist_stamped(vx_mps, omega_radps, stamp_ns, frame_id or convert.BASE_FRAME))
         except types.Ros2Error as exc:  # NaN, or a stamp ROS cannot hold: never sent
             self.counters.add("rejected_commands")
-            self._warn("convert", "command not sent: %s", exc)
+            self.warn("convert", "command not sent: %s", exc)
             return False
         self.cmd_pub.put(message)
         return True
