@@ -118,8 +118,3 @@ def steady_state_reference(vx_mps: float, omega_radps: float, params: DynamicPar
     """The (vx_r, ω_r) that hold (vx, ω) constant under eq. (2): the plant's inverse at rest."""
     p = params
     return (p.c4 * vx_mps - p.c3 * omega_radps**2, p.c5 * vx_mps * omega_radps + p.c6 * omega_radps)
-
-
-def wrap_angle(angle_rad: float) -> float:
-    """Angle wrapped to [−π, π)."""
-    return (angle_rad + math.pi) % (2 * math.pi) - math.pi

@@ -10,7 +10,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
-from retrace.core.ssmr import wrap_angle
+from retrace.core.angles import wrap_angle
 from retrace.sim.robot import STEP_S, SimulatedRobot
 from retrace.sim.route_plan import RoutePlan, builtin_route, expand, scaled
 from retrace.sim.scripted_drive import FollowerState, TeachDriveParams, teach_command

@@ -21,7 +21,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
-from retrace.core.ssmr import wrap_angle
+from retrace.core.angles import wrap_angle
 from retrace.jackal.kinematics import (
     EFFECTIVE_SEPARATION_M,
     MAX_SPEED_MPS,

@@ -23,10 +23,10 @@ import numpy as np
 
 from retrace import messages
 from retrace.bus import keys
+from retrace.core.angles import wrap_angle
 from retrace.core.localisation.se2 import Pose, compose, frame_in
 from retrace.core.metrics.path import project, taught_path
 from retrace.core.metrics.trajectory import Trajectory
-from retrace.core.ssmr import wrap_angle
 from retrace.recording import schemas
 from retrace.recording.reader import RecordingReader
 from retrace.recording.replay import relative_key

@@ -25,6 +25,7 @@ import math
 import numpy as np
 
 from retrace.core import ssmr
+from retrace.core.angles import wrap_angle
 from retrace.jackal.kinematics import wheel_speeds_from_twist
 from retrace.jackal.wheel_model import WheelReading
 from retrace.sim.terrain import SlipState, TerrainMap, TerrainParams, true_body_velocity
@@ -194,7 +195,7 @@ class SimulatedRobot:
         """The true pose and body velocities now."""
         x, y, yaw, _, _ = self.state
         vx, vy, om = self._true_velocity
-        return TruePose(self.time_s, x, y, ssmr.wrap_angle(yaw), vx, vy, om, self.ground.name)
+        return TruePose(self.time_s, x, y, wrap_angle(yaw), vx, vy, om, self.ground.name)
 
     @property
     def model_velocity(self) -> tuple[float, float]:
@@ -208,14 +209,14 @@ class SimulatedRobot:
 
     def odometry(self) -> OdometryPose:
         """The wheel (or wheel + gyro) odometry pose in the odometry frame."""
-        return OdometryPose(self._odom[0], self._odom[1], ssmr.wrap_angle(self._odom[2]))
+        return OdometryPose(self._odom[0], self._odom[1], wrap_angle(self._odom[2]))
 
     def odometry_in_world(self) -> OdometryPose:
         """The odometry pose mapped into the world frame through the start pose."""
         x0, y0, yaw0 = self.start_pose
         ox, oy, oyaw = self._odom
         c, s = math.cos(yaw0), math.sin(yaw0)
-        return OdometryPose(x0 + c * ox - s * oy, y0 + s * ox + c * oy, ssmr.wrap_angle(yaw0 + oyaw))
+        return OdometryPose(x0 + c * ox - s * oy, y0 + s * ox + c * oy, wrap_angle(yaw0 + oyaw))
 
     def drift_m(self) -> float:
         """Distance between the odometry pose (in the world) and the true pose."""

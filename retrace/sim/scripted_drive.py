@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from retrace.core.ssmr import wrap_angle
+from retrace.core.angles import wrap_angle
 from retrace.sim.route_plan import PlannedPath
 
 

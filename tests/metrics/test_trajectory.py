@@ -7,15 +7,18 @@ import math
 import numpy as np
 import pytest
 
+from retrace.core.angles import wrap_angle
 from retrace.core.metrics import Trajectory, resample
-from retrace.core.metrics.angles import wrap_rad
 from retrace.core.metrics.trajectory import Commands, interpolate_poses, travelled_m
 
 
-def test_wrap_maps_to_half_open_interval_including_pi() -> None:
-    wrapped = wrap_rad([math.pi, -math.pi, 3 * math.pi, 0.5, -0.5 - 2 * math.pi])
-    np.testing.assert_allclose(wrapped, [math.pi, math.pi, math.pi, 0.5, -0.5], atol=1e-12)
-    assert np.all(wrapped > -math.pi)
+def test_wrap_maps_to_half_open_interval_including_minus_pi() -> None:
+    wrapped = wrap_angle([math.pi, -math.pi, 3 * math.pi, 0.5, -0.5 - 2 * math.pi])
+    np.testing.assert_allclose(wrapped, [-math.pi, -math.pi, -math.pi, 0.5, -0.5], atol=1e-12)
+    assert np.all(wrapped < math.pi)
+    # a number and an array of it wrap to the same bits (the planner wraps floats, metrics arrays)
+    for angle in (0.1, -3.0, 7.5, math.pi, 1e-17):
+        assert wrap_angle(angle) == wrap_angle(np.array([angle]))[0]
 
 
 def test_resample_is_on_the_fixed_grid_and_linear_in_position() -> None:
@@ -31,7 +34,7 @@ def test_resample_takes_the_shortest_way_round_for_heading() -> None:
     # From +170° to −170°: the short way passes through 180°, not through 0°.
     traj = Trajectory([0.0, 1.0], [0.0, 0.0], [0.0, 0.0], [math.radians(170), math.radians(-170)])
     _, _, yaw = interpolate_poses(traj, [0.5, 0.25])
-    assert abs(wrap_rad(yaw[0] - math.pi)) < 1e-9
+    assert abs(wrap_angle(yaw[0] - math.pi)) < 1e-9
     assert math.degrees(yaw[1]) == pytest.approx(175.0)
 
 

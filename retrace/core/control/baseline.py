@@ -17,8 +17,8 @@ from __future__ import annotations
 import dataclasses
 import math
 
+from retrace.core.angles import wrap_angle
 from retrace.core.control.errors import TrackingReference, TrackingState
-from retrace.core.ssmr import wrap_angle
 
 #: A reference slower than this in both speeds is a stopping goal (Dall'Osto's stop_at_goal).
 AT_REST_MPS = 1e-3

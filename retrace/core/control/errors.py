@@ -9,7 +9,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
-from retrace.core.ssmr import wrap_angle
+from retrace.core.angles import wrap_angle
 
 
 @dataclasses.dataclass(frozen=True)

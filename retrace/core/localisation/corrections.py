@@ -25,7 +25,7 @@ import math
 import statistics
 from collections.abc import Mapping, Sequence
 
-from retrace.core.localisation.se2 import wrap
+from retrace.core.angles import wrap_angle
 
 
 def heading_correction(
@@ -42,9 +42,9 @@ def heading_innovations(
     delta_prev_rad: float, delta_next_rad: float, believed_yaw_rad: float, yaw_prev_rad: float,
     yaw_next_rad: float,
 ) -> tuple[float, float]:
-    """δ_j + wrap(θ − θ_j) for keyframes n−1, n: the image offsets odometry does not explain."""
-    return (delta_prev_rad + wrap(believed_yaw_rad - yaw_prev_rad),
-            delta_next_rad + wrap(believed_yaw_rad - yaw_next_rad))
+    """δ_j + wrap_angle(θ − θ_j) for keyframes n−1, n: the image offsets odometry does not explain."""
+    return (delta_prev_rad + wrap_angle(believed_yaw_rad - yaw_prev_rad),
+            delta_next_rad + wrap_angle(believed_yaw_rad - yaw_next_rad))
 
 
 def consistent_heading(delta_rad: float, recent_rad: Sequence[float], gate_deg: float) -> bool:

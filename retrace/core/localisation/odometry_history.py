@@ -10,7 +10,8 @@ import bisect
 import collections
 import dataclasses
 
-from retrace.core.localisation.se2 import Pose, wrap
+from retrace.core.angles import wrap_angle
+from retrace.core.localisation.se2 import Pose
 
 #: Odometry messages kept (1.3 s at 50 Hz): a frame older than that is judged at the oldest.
 DEFAULT_LENGTH = 64
@@ -56,5 +57,6 @@ class OdometryHistory:
         i = bisect.bisect_right([entry[0] for entry in entries], stamp_ns)  # t[i−1] ≤ stamp < t[i]
         (t0, p0, _), (t1, p1, tag) = entries[i - 1], entries[i]
         f = (stamp_ns - t0) / (t1 - t0)
-        pose = (p0[0] + f * (p1[0] - p0[0]), p0[1] + f * (p1[1] - p0[1]), wrap(p0[2] + f * wrap(p1[2] - p0[2])))
+        pose = (p0[0] + f * (p1[0] - p0[0]), p0[1] + f * (p1[1] - p0[1]),
+                wrap_angle(p0[2] + f * wrap_angle(p1[2] - p0[2])))
         return PoseAt(pose, tag, "interpolated")

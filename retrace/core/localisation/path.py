@@ -13,7 +13,8 @@ import math
 
 import numpy as np
 
-from retrace.core.localisation.se2 import Pose, wrap
+from retrace.core.angles import wrap_angle
+from retrace.core.localisation.se2 import Pose
 
 #: A turn on the spot counts as done within this heading of its end (Dall'Osto et al.'s Jackal
 #: goal_theta_tolerance is of this order; docs/visual-planner.md §7.4).
@@ -51,7 +52,7 @@ class TaughtPath:
         d = np.diff(poses[:, :2], axis=0)
         self.chords = np.hypot(d[:, 0], d[:, 1])
         self.turning = self.chords < turning_distance_m
-        self.yaw_spans = np.array([wrap(b - a) for a, b in zip(poses[:-1, 2], poses[1:, 2], strict=True)])
+        self.yaw_spans = np.array([wrap_angle(b - a) for a, b in zip(poses[:-1, 2], poses[1:, 2], strict=True)])
         heading = np.stack([np.cos(poses[:-1, 2]), np.sin(poses[:-1, 2])], axis=1)
         self.directions = np.where(np.sum(d * heading, axis=1) < 0.0, -1.0, 1.0)
         self._pose_list = [tuple(map(float, p)) for p in poses]
@@ -121,7 +122,7 @@ class TaughtPath:
         i, u = self.split(lam)
         if self._turning_list[i]:
             (x0, y0, t0), (x1, y1, _) = self._pose_list[i], self._pose_list[i + 1]
-            yaw = wrap(t0 + u * self._yaw_span_list[i])
+            yaw = wrap_angle(t0 + u * self._yaw_span_list[i])
             return PathSample(x0 + u * (x1 - x0), y0 + u * (y1 - y0), yaw, 0.0, True, 1.0, i, u)
         r, d1, d2 = self._hermite(i, u)
         speed = math.hypot(*d1)
@@ -132,7 +133,7 @@ class TaughtPath:
         else:
             yaw = math.atan2(d1[1], d1[0]) + (math.pi if direction < 0 else 0.0)
             curvature = float((d1[0] * d2[1] - d1[1] * d2[0]) / speed**3)
-        return PathSample(r[0], r[1], wrap(yaw), curvature, False, direction, i, u)
+        return PathSample(r[0], r[1], wrap_angle(yaw), curvature, False, direction, i, u)
 
     def arc_at(self, lam: float) -> float:
         """Arc length (m) from the start to λ (turns on the spot add none)."""
@@ -205,7 +206,7 @@ class TaughtPath:
             span = self.yaw_spans[i]
             if abs(span) < 1e-9:
                 return 1.0
-            return wrap(pose[2] - self.poses[i, 2]) / span
+            return wrap_angle(pose[2] - self.poses[i, 2]) / span
         a = self.poses[i, :2]
         ab = self.poses[i + 1, :2] - a
         return float(((pose[0] - a[0]) * ab[0] + (pose[1] - a[1]) * ab[1]) / (self.chords[i] ** 2))

@@ -4,24 +4,21 @@ from __future__ import annotations
 
 import math
 
+from retrace.core.angles import wrap_angle
+
 Pose = tuple[float, float, float]
-
-
-def wrap(angle_rad: float) -> float:
-    """Angle mapped to [−π, π)."""
-    return (angle_rad + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def compose(a: Pose, b: Pose) -> Pose:
     """a ∘ b: b expressed in a's frame, taken to a's parent frame."""
     c, s = math.cos(a[2]), math.sin(a[2])
-    return (a[0] + c * b[0] - s * b[1], a[1] + s * b[0] + c * b[1], wrap(a[2] + b[2]))
+    return (a[0] + c * b[0] - s * b[1], a[1] + s * b[0] + c * b[1], wrap_angle(a[2] + b[2]))
 
 
 def inverse(a: Pose) -> Pose:
     """a⁻¹."""
     c, s = math.cos(a[2]), math.sin(a[2])
-    return (-c * a[0] - s * a[1], s * a[0] - c * a[1], wrap(-a[2]))
+    return (-c * a[0] - s * a[1], s * a[0] - c * a[1], wrap_angle(-a[2]))
 
 
 def relative(a: Pose, b: Pose) -> Pose:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
-from retrace.core.metrics.angles import wrap_rad
+from retrace.core.angles import wrap_angle
 
 
 @dataclasses.dataclass(frozen=True)
@@ -38,5 +38,5 @@ def final_errors(end_pose: tuple[float, float, float], goal_pose: tuple[float, f
         lateral_m=-s * dx + c * dy,
         dx_m=dx,
         dy_m=dy,
-        heading_rad=float(wrap_rad(yaw - gyaw)),
+        heading_rad=float(wrap_angle(yaw - gyaw)),
     )

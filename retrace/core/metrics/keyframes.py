@@ -14,7 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import linear_sum_assignment
 
-from retrace.core.metrics.angles import wrap_rad
+from retrace.core.angles import wrap_angle
 from retrace.core.metrics.config import MetricsConfig
 from retrace.core.metrics.trajectory import FloatArray, Trajectory
 
@@ -95,7 +95,7 @@ def keyframe_errors(keyframes: Trajectory, repeat: Trajectory, config: MetricsCo
         repeat_index=j,
         along_m=c * dx + s * dy,
         lateral_m=-s * dx + c * dy,
-        orientation_rad=wrap_rad(keyframes.yaw_rad[i] - repeat.yaw_rad[j]),
+        orientation_rad=wrap_angle(keyframes.yaw_rad[i] - repeat.yaw_rad[j]),
         distance_m=np.hypot(dx, dy),
         used=used,
     )

@@ -14,7 +14,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from retrace.core.metrics.angles import wrap_rad
+from retrace.core.angles import wrap_angle
 from retrace.core.metrics.config import MetricsConfig
 from retrace.core.metrics.trajectory import FloatArray, Trajectory
 
@@ -246,7 +246,7 @@ def path_heading_errors(path: TaughtPath, projection: PathProjection, yaw_rad: F
     5 mm segment by tens of degrees); the robot's own heading does not. A path given as points
     only has its segment headings as vertex headings, so the two coincide there."""
     path_yaw = np.interp(projection.s_m, path.s_m, np.unwrap(path.vertex_yaw_rad))
-    return wrap_rad(np.asarray(yaw_rad, dtype=float) - path_yaw)
+    return wrap_angle(np.asarray(yaw_rad, dtype=float) - path_yaw)
 
 
 def turn_sweep_excess(path: TaughtPath, projection: PathProjection, yaw_rad: FloatArray) -> FloatArray:
@@ -265,7 +265,7 @@ def turn_sweep_excess(path: TaughtPath, projection: PathProjection, yaw_rad: Flo
         swept = yaw[first:end + 1]  # the vertices of segments first … end − 1
         mid, half = (swept.max() + swept.min()) / 2, (swept.max() - swept.min()) / 2
         on = (projection.segment_index >= first) & (projection.segment_index < end)
-        off_mid = np.abs(wrap_rad(np.asarray(yaw_rad, dtype=float)[on] - mid))
+        off_mid = np.abs(wrap_angle(np.asarray(yaw_rad, dtype=float)[on] - mid))
         excess[on] = np.maximum(0.0, off_mid - half) if half < math.pi else 0.0
     return excess
 

@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 
-from retrace.core.metrics.angles import wrap_rad
+from retrace.core.angles import wrap_angle
 from retrace.core.metrics.statistics import ErrorStats, error_stats
 from retrace.core.metrics.trajectory import FloatArray, Trajectory, interpolate_poses
 
@@ -36,7 +36,7 @@ def tracking_errors(repeat: Trajectory, reference: Trajectory) -> TrackingErrors
     x_d, y_d, yaw_d = interpolate_poses(reference, repeat.t_s)
     e_x = repeat.x_m - x_d
     e_y = repeat.y_m - y_d
-    e_yaw = wrap_rad(repeat.yaw_rad - yaw_d)
+    e_yaw = wrap_angle(repeat.yaw_rad - yaw_d)
     cos_d, sin_d = np.cos(yaw_d), np.sin(yaw_d)
     return TrackingErrors(
         t_s=repeat.t_s.copy(),

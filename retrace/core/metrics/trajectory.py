@@ -7,7 +7,7 @@ import dataclasses
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from retrace.core.metrics.angles import wrap_rad
+from retrace.core.angles import wrap_angle
 
 FloatArray = NDArray[np.float64]
 
@@ -103,7 +103,7 @@ def interpolate_poses(trajectory: Trajectory, t_s: ArrayLike) -> tuple[FloatArra
     x = np.interp(t, trajectory.t_s, trajectory.x_m)
     y = np.interp(t, trajectory.t_s, trajectory.y_m)
     # Unwrapping makes consecutive headings differ by < π, i.e. the shortest way round.
-    yaw = wrap_rad(np.interp(t, trajectory.t_s, np.unwrap(trajectory.yaw_rad)))
+    yaw = wrap_angle(np.interp(t, trajectory.t_s, np.unwrap(trajectory.yaw_rad)))
     return x, y, yaw
 
 

@@ -7,7 +7,7 @@ import dataclasses
 import numpy as np
 from numpy.typing import NDArray
 
-from retrace.core.metrics.angles import wrap_rad
+from retrace.core.angles import wrap_angle
 from retrace.core.metrics.config import MetricsConfig
 from retrace.core.metrics.trajectory import Commands, FloatArray, Trajectory
 
@@ -38,7 +38,7 @@ def _still_intervals(repeat: Trajectory, config: MetricsConfig) -> NDArray[np.bo
     """still[k]: GT |v| and |ω| below the thresholds between samples k and k+1."""
     dt = np.diff(repeat.t_s)
     speed = np.hypot(np.diff(repeat.x_m), np.diff(repeat.y_m)) / dt
-    yaw_rate = np.abs(wrap_rad(np.diff(repeat.yaw_rad))) / dt
+    yaw_rate = np.abs(wrap_angle(np.diff(repeat.yaw_rad))) / dt
     return (speed < config.stationary_speed_mps) & (yaw_rate < config.stationary_yaw_rate_radps)
 
 
