@@ -3,52 +3,23 @@
 ``smc_step(state, reference, params, memory, dt)`` returns the velocity references (vx_r, ω_r)
 of eq. (9) and the next controller memory; it reads no clock and holds no state of its own.
 
-Decisions where the printed equations are ambiguous or misbehave in simulation. Each was measured
-with the closed-loop sweep of ``tests/control/sweep.py`` (100 cases: initial errors up to 0.5 m
-and 30°, plant c1…c6 off by up to ±25 %, plant x0 anywhere in [−0.12, 0.15] m; lines, arcs and a
-figure with a turn on the spot at 0.35 and 0.6 m/s); ``python tests/control/sweep.py --ablation``
-prints the table (converged = final error < 3 cm):
+Where the printed equations are ambiguous or misbehave in simulation, five choices (each a
+parameter of :class:`SmcParams`; docs/smc.md says why, with the measurements):
 
-    printed law (d = 0, k − φ̄, no integrator)   86 %   final max 0.311 m   mean error 0.066 m
-    + decision 3 only                           87 %   final max 0.417 m   mean error 0.064 m
-    + decisions 3, 4                            53 %   final max 0.895 m   mean error 0.189 m
-    + decisions 1, 3                           100 %   final max 0.024 m   mean error 0.060 m
-    + decisions 1, 3, 4 (the defaults)         100 %   final max 0.018 m   mean error 0.052 m
+1. the surfaces act on a control point ``control_point_m`` ahead of the odometry point, so the
+   lever arm of ω_r has the sign the paper's denominator assumes (docs/smc.md §1);
+2. the singularity-free denominator x̂0^min − |ε1| in eqs. (10) and (12)/(13) (docs/smc.md §2);
+3. switching gains that grow with the uncertainty bound, K̄ = k + φ̄ (eq. 12 prints k − φ̄, which
+   contradicts the reaching condition; ``printed_bound_sign`` runs the printed form)
+   (docs/smc.md §3);
+4. a clamped integrator inside the boundary layer (``ki1``, ``ki2``), so that a plant off by
+   ±25 % leaves no steady offset (docs/smc.md §4);
+5. during turns on the spot the sideways error is left to the next straight
+   (``turn_in_place_heading``), so the control point's equilibria do not stop the turn short
+   (docs/smc.md §5).
 
-1. **Control point ahead of the odometry point** (``control_point_m`` = 0.25 m). Eqs. (6)–(14) are
-   applied to the point P at distance d ahead of the robot's reference point, and to the point d
-   ahead of the desired pose. P obeys eq. (1) with ICR offset x0 − d (a rigid body's point
-   d ahead moves laterally by −(x0 − d)·ω), so the Table 1 values x0 = 0.05, x̂0 ∈ [−0.12, 0.15]
-   become −0.20 and [−0.37, −0.10]. Why: the lever arm of ω_r in ṡ2 (eq. 7) is x0 − ε1, and
-   Table 1's bounds straddle zero, so its sign is unknown near the origin, while the paper's
-   denominator x̂0^min − |ε1| is always negative; with d = 0 the runs with a plant x0 ≳ 0.1 m
-   end up to 0.3–0.4 m off. With d = 0.25 m the lever arm is negative over the whole x0 range,
-   matching the denominator's sign, and the heading (the internal dynamics left by the two
-   surfaces) is stable when driving forward. Cost: on a curve the odometry point is off the
-   reference by about d·x0·ω/v (1.25 cm on a 1 m radius for x0 = 0.05 m).
-2. **Denominator**: the paper's singularity-free x̂0^min − |ε1| is used in both eq. (10) and
-   eq. (12)/(13), as the paper suggests (with the shifted bounds of item 1 it is ≤ −0.37 m).
-3. **Sign of the uncertainty bound**: eq. (12) prints the switching gains as (−φ̄2 + k2) and
-   (φ̄1 + |ε2 ω̄_r|/c2 − k1), which *shrink* as the uncertainty grows and contradict the reaching
-   condition (11). The gains used are K̄2 = k2 + φ̄2 and K̄1 = k1 + φ̄1 + |ε2 ω̄_r|/c2, with
-   φ̄_i = max |φ_i(c) − φ_i(ĉ)| over ±25 % of each c_i (a per-term bound of eq. 8). Set
-   ``printed_bound_sign=True`` to run the printed form (φ̄ ≪ k here, so either works).
-4. **Conditional integrator in the boundary layer** (``ki1``, ``ki2`` in 1/s): Table 1's thick
-   constant boundary layers (τ1 = 2.5, τ2 = 3.5; eq. 19 would need τ1 → 0 as ε1 → 0) turn the
-   reaching law into a proportional law, so ±25 % error in c1…c6 leaves a steady offset (up to
-   2.4 cm on this sweep, 3.5–4.5 cm on longer runs in development). Inside the layer only,
-   sat(s_i/τ_i) is augmented by σ_i = ∫ k_i^I·s_i/τ_i dt, clamped to |σ_i| ≤ 1 (anti-windup): a
-   standard remedy (Slotine & Li, *Applied Nonlinear Control*, section 7.2, integral action). Without
-   item 1 it destabilises (53 % above); with it, the worst final error drops from 2.4 to 1.8 cm.
-5. **Turns on the spot regulate the heading** (``turn_in_place_heading``). With the control point
-   d ahead, a robot standing still has a family of equilibria: a sideways offset ε2 of the
-   robot cancels the control point's error from a heading error (ε2 + d·sin ε3 ≈ 0), and the
-   SMC stops turning. On wet grass the skid pushes the robot sideways during a turn on the spot
-   and it settled 9 cm aside and 12.6° short, for ever (the planner then lost the images). While
-   the reference stands or turns in place (v_d = 0), ε2 is taken out of the reference: a lateral
-   offset cannot be removed without driving, and the next straight removes it.
-   ``ki1 = ki2 = 0``, ``control_point_m = 0``, ``printed_bound_sign=True`` and
-   ``turn_in_place_heading=False`` give the printed law.
+``ki1 = ki2 = 0``, ``control_point_m = 0``, ``printed_bound_sign=True`` and
+``turn_in_place_heading=False`` give the printed law.
 """
 
 from __future__ import annotations
