@@ -15,6 +15,7 @@ import numpy as np
 from retrace.core.control.errors import TrackingReference, TrackingState
 from retrace.core.control.law import make_law
 from retrace.core.control.limits import CommandLimits
+from retrace.core.fields import by_name
 from retrace.core.localisation import FINISHED, RepeatLocaliser
 from retrace.core.localisation.keyframes import keyframe_due, zeroed
 from retrace.core.planner_config import PlannerConfig
@@ -133,8 +134,7 @@ def repeat(taught: Taught, config: PlannerConfig, odom_scale: float = 1.1, later
             if ref is not None:
                 vx, om = robot.model_velocity
                 state = TrackingState(o.x_m, o.y_m, o.yaw_rad, vx * odom_scale, om * odom_scale)
-                target = TrackingReference(ref.x_m, ref.y_m, ref.yaw_rad, ref.vx_mps, ref.omega_radps,
-                                           ref.ax_mps2, ref.alpha_radps2, ref.stop)
+                target = by_name(TrackingReference, ref)
                 c = law.step(state, target, ODOM_EVERY * STEP_S)
                 command = (c.vx_mps, c.omega_radps)
             d, s_true = _project(path, cumulative, gt.x_m, gt.y_m)

@@ -30,6 +30,7 @@ from retrace.bus import keys
 from retrace.core.control.errors import TrackingReference, TrackingState
 from retrace.core.control.law import LAWS, make_law, parse_gains
 from retrace.core.control.limits import DEFAULT_CATCH_UP_FRACTION, ZERO, Command, CommandLimits
+from retrace.core.fields import by_name
 from retrace.core.ssmr import JACKAL_LIMITS
 from retrace.processes.controller.requests import request_params
 from retrace.runtime.arguments import ArgumentParser
@@ -72,13 +73,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 def state_from(odom: messages.WheelOdometry) -> TrackingState:
     """The controller's view of the robot from an odometry message."""
-    return TrackingState(odom.x_m, odom.y_m, odom.yaw_rad, odom.vx_mps, odom.omega_radps)
+    return by_name(TrackingState, odom)
 
 
 def reference_from(ref: messages.Reference) -> TrackingReference:
     """The controller's view of the desired trajectory from a planner reference."""
-    return TrackingReference(ref.x_m, ref.y_m, ref.yaw_rad, ref.vx_mps, ref.omega_radps,
-                             ref.ax_mps2, ref.alpha_radps2, ref.stop)
+    return by_name(TrackingReference, ref)
 
 
 def reference_at_odometry(ref: messages.Reference, odom: messages.WheelOdometry) -> TrackingReference:

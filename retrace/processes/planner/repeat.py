@@ -27,6 +27,7 @@ import numpy as np
 from retrace import messages
 from retrace.bus import keys
 from retrace.camera.frames import FrameError, camera_settings, decode_frame, says_anything
+from retrace.core.fields import by_name
 from retrace.core.freshness import StampJumps
 from retrace.core.localisation import CorrectionResult, ReferenceSample, RepeatLocaliser
 from retrace.core.localisation.input_order import Frame, InputOrder, Odometry
@@ -62,17 +63,14 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _reference_message(seq: int, stamp_ns: int, s: ReferenceSample) -> messages.Reference:
-    return messages.Reference(seq, stamp_ns, "odom", s.x_m, s.y_m, s.yaw_rad, s.vx_mps, s.omega_radps,
-                              s.ax_mps2, s.alpha_radps2, s.route_index, s.progress, s.stop)
+    return by_name(messages.Reference, s, seq=seq, stamp_ns=stamp_ns, frame_id="odom")
 
 
 def _correction_message(seq: int, c: CorrectionResult, late_after_odom_ns: int,
                         route: tuple[float, float, float]) -> messages.Correction:
-    return messages.Correction(seq, c.stamp_ns, "odom", c.heading_correction_rad, c.along_path_correction_m,
-                               c.matched_keyframe, c.keyframe_indices, c.offsets_px, c.correlations,
-                               c.lateral_correction_m, handling="judged", late_after_odom_ns=late_after_odom_ns,
-                               belief_lambda=c.progress, route_x_m=route[0], route_y_m=route[1],
-                               route_yaw_rad=route[2])
+    return by_name(messages.Correction, c, seq=seq, frame_id="odom", handling="judged",
+                   late_after_odom_ns=late_after_odom_ns, belief_lambda=c.progress, route_x_m=route[0],
+                   route_y_m=route[1], route_yaw_rad=route[2])
 
 
 def _no_correction(seq: int, stamp_ns: int, handling: str, late_after_odom_ns: int) -> messages.Correction:
