@@ -87,11 +87,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--frames", type=int, default=300, help="camera frames timed")
     args = parser.parse_args(argv)
     cfg = PlannerConfig()
-    window = 2 * cfg.search_neighbours + 3
+    window = 2 * cfg.search.neighbours + 3
     frames = [cv2.imread(str(p), cv2.IMREAD_COLOR) for p in sorted((DATA / "ref").glob("*.jpg"))]
     queries = [cv2.imread(str(p), cv2.IMREAD_COLOR) for p in sorted((DATA / "query").glob("*.jpg"))]
     refs = np.stack([preprocess(f) for f in frames])
-    bank = prepare_reference(refs, cfg.search_range_px)
+    bank = prepare_reference(refs, cfg.image.search_range_px)
     normalised_queries = [preprocess(q) for q in queries]
 
     def planner_match(i: int) -> tuple[np.ndarray, np.ndarray]:
@@ -102,7 +102,7 @@ def main(argv: list[str] | None = None) -> int:
     for i in (5, 30, 50):
         lo = max(0, min(i, len(refs) - window))
         ours = planner_match(i)
-        theirs = reference_matching(list(refs[lo:lo + window]), normalised_queries[i], cfg.search_range_px)
+        theirs = reference_matching(list(refs[lo:lo + window]), normalised_queries[i], cfg.image.search_range_px)
         assert np.array_equal(ours[0], theirs[0]) and np.allclose(ours[1], theirs[1], atol=1e-9)
 
     counter = iter(range(10**9))
@@ -114,11 +114,11 @@ def main(argv: list[str] | None = None) -> int:
 
     full_s = timed(lambda: planner_match_with_preprocess(next(counter) % 60), args.frames)
     ref_s = timed(lambda: reference_matching(list(refs[10:10 + window]), normalised_queries[12],
-                                             cfg.search_range_px), max(5, args.frames // 30))
+                                             cfg.image.search_range_px), max(5, args.frames // 30))
     public_s = timed(lambda: public_code_matching(list(refs[10:10 + window]), normalised_queries[12],
-                                                  cfg.search_range_px), max(5, args.frames // 10))
+                                                  cfg.image.search_range_px), max(5, args.frames // 10))
     same = sum(np.array_equal(planner_match(i)[0], public_code_matching(
-        list(refs[max(0, min(i, len(refs) - window)):][:window]), normalised_queries[i], cfg.search_range_px)[0])
+        list(refs[max(0, min(i, len(refs) - window)):][:window]), normalised_queries[i], cfg.image.search_range_px)[0])
         for i in range(0, 60, 6))
     # The localiser's whole image step (matching + corrections + sequence vote), in steady state.
     loc = RepeatLocaliser(np.array([(0.1 * i, 0.0, 0.0) for i in range(60)]), bank, cfg)
@@ -133,8 +133,8 @@ def main(argv: list[str] | None = None) -> int:
 
     loc_s = timed(localiser_step, args.frames)
 
-    print(f"planner per camera frame, {window} keyframes x {2 * cfg.search_range_px + 1} offsets "
-          f"({cfg.image_width_px}x{cfg.image_height_px}):")
+    print(f"planner per camera frame, {window} keyframes x {2 * cfg.image.search_range_px + 1} offsets "
+          f"({cfg.image.width_px}x{cfg.image.height_px}):")
     print(f"  matching (FFT NCC, precomputed keyframes)   {match_s * 1e3:8.3f} ms")
     print(f"  + preprocessing a 160x120 BGR frame         {full_s * 1e3:8.3f} ms")
     print(f"  localiser step (odometry + image)           {loc_s * 1e3:8.3f} ms")

@@ -12,8 +12,8 @@ from retrace.route.format import Route, RouteError
 
 def normalise_frame(image: np.ndarray, config: PlannerConfig) -> np.ndarray:
     """A camera frame → the planner's patch-normalised W × H image (route image parameters)."""
-    return preprocess(image, config.image_width_px, config.image_height_px, config.patch_size_px,
-                      config.crop_top, config.crop_bottom)
+    return preprocess(image, config.image.width_px, config.image.height_px, config.image.patch_size_px,
+                      config.image.crop_top, config.image.crop_bottom)
 
 
 def prepare_route(route: Route, config: PlannerConfig) -> tuple[np.ndarray, PreparedReference]:
@@ -24,4 +24,4 @@ def prepare_route(route: Route, config: PlannerConfig) -> tuple[np.ndarray, Prep
         raise RouteError(f"{route.path}: taught with image parameters {route.config.image_keys()}, "
                          f"repeat asked for {config.image_keys()}")
     images = np.stack([normalise_frame(image, config) for image in route.images()])
-    return route.poses, prepare_reference(images, config.search_range_px)
+    return route.poses, prepare_reference(images, config.image.search_range_px)

@@ -36,9 +36,9 @@ def summarise(route: Route) -> dict[str, object]:
         out["camera"] = "x".join(str(v) for v in route.camera_size or ())
     cfg = route.config
     out["taught_with"] = {
-        "keyframe_distance_m": cfg.keyframe_distance_m, "keyframe_angle_deg": cfg.keyframe_angle_deg,
-        "image": f"{cfg.image_width_px}x{cfg.image_height_px}", "patch_size_px": cfg.patch_size_px,
-        "crop_top": cfg.crop_top, "crop_bottom": cfg.crop_bottom,
+        "keyframe_distance_m": cfg.teach.keyframe_distance_m, "keyframe_angle_deg": cfg.teach.keyframe_angle_deg,
+        "image": f"{cfg.image.width_px}x{cfg.image.height_px}", "patch_size_px": cfg.image.patch_size_px,
+        "crop_top": cfg.image.crop_top, "crop_bottom": cfg.image.crop_bottom,
     }
     if route.warnings:
         out["warnings"] = list(route.warnings)

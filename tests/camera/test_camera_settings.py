@@ -17,9 +17,9 @@ from tests.planner.corridor import CORRIDOR_CAMERA, CORRIDOR_CONFIG
 
 def test_settings_apply_to_the_planner_config():
     config = CameraSettings(fov_deg=90.0, crop_top=0.4).applied_to(PlannerConfig())
-    assert (config.fov_deg, config.crop_top, config.crop_bottom) == (90.0, 0.4, 0.0)
-    assert CameraSettings(crop_bottom=0.1).applied_to(PlannerConfig()).fov_deg == 75.0  # FOV not known: kept
-    assert CORRIDOR_CONFIG.crop_top == CORRIDOR_CAMERA.crop_top == 0.4
+    assert (config.image.fov_deg, config.image.crop_top, config.image.crop_bottom) == (90.0, 0.4, 0.0)
+    assert CameraSettings(crop_bottom=0.1).applied_to(PlannerConfig()).image.fov_deg == 75.0  # FOV not known: kept
+    assert CORRIDOR_CONFIG.image.crop_top == CORRIDOR_CAMERA.crop_top == 0.4
     for bad in ({"crop_top": 0.6, "crop_bottom": 0.5}, {"fov_deg": -1.0}, {"crop_top": 1.0}):
         with pytest.raises(ConfigError):
             CameraSettings(**bad)
@@ -52,7 +52,8 @@ def test_teach_stores_the_cameras_crop_in_the_route(processes, bus, tmp_path):
         stop.set()
         sender.join(5)
     route = load_route(tmp_path / "route")
-    assert (route.config.crop_top, route.config.crop_bottom, route.config.fov_deg) == (0.4, 0.0, 120.0)
+    taught = route.config.image
+    assert (taught.crop_top, taught.crop_bottom, taught.fov_deg) == (0.4, 0.0, 120.0)
     assert "camera settings stored with the route" in processes.log_of(teach)
     repeat_config = PlannerConfig().replace(**route.config.image_keys())  # what `retrace repeat` does
-    assert (repeat_config.crop_top, repeat_config.fov_deg) == (0.4, 120.0)
+    assert (repeat_config.image.crop_top, repeat_config.image.fov_deg) == (0.4, 120.0)

@@ -38,8 +38,8 @@ def load(config: PlannerConfig) -> tuple[np.ndarray, list[np.ndarray]]:
     def prep(path: Path) -> np.ndarray:
         image = cv2.imread(str(path), cv2.IMREAD_COLOR)
         assert image is not None, path
-        return preprocess(image, config.image_width_px, config.image_height_px, config.patch_size_px,
-                          config.crop_top, config.crop_bottom)
+        return preprocess(image, config.image.width_px, config.image.height_px, config.image.patch_size_px,
+                          config.image.crop_top, config.image.crop_bottom)
 
     refs = np.stack([prep(p) for p in sorted((DATA / "ref").glob("*.jpg"))])
     queries = [prep(p) for p in sorted((DATA / "query").glob("*.jpg"))]
@@ -52,7 +52,7 @@ def follow(config: PlannerConfig, odom_scale: float, frames_per_step: int,
     refs, queries = data or load(config)
     truth = ground_truth()
     poses = np.array([(SPACING_M * i, 0.0, 0.0) for i in range(len(refs))])
-    loc = RepeatLocaliser(poses, prepare_reference(refs, config.search_range_px), config)
+    loc = RepeatLocaliser(poses, prepare_reference(refs, config.image.search_range_px), config)
     stamp, beliefs = 0, []
     step_ns = int(0.3e9 / frames_per_step)  # 0.33 m/s
     for i, query in enumerate(queries):

@@ -78,7 +78,7 @@ def teach(duration_s: float = 30.0, seed: int = 1) -> Taught:
             o = robot.odometry()
             zero = zero or (o.x_m, o.y_m, o.yaw_rad)
             pose = zeroed(zero, (o.x_m, o.y_m, o.yaw_rad))
-            if keyframe_due(last, pose, cfg.keyframe_distance_m, cfg.keyframe_angle_deg):
+            if keyframe_due(last, pose, cfg.teach.keyframe_distance_m, cfg.teach.keyframe_angle_deg):
                 poses.append(pose)
                 images.append(_camera(world, (gt.x_m, gt.y_m, gt.yaw_rad)))
                 last = pose
@@ -109,8 +109,8 @@ def repeat(taught: Taught, config: PlannerConfig, odom_scale: float = 1.1, later
     start_keyframe = int(np.argmin(np.hypot(*(keyframes_world - np.array([x0, y0])).T)))
     start_segment = -1
     robot = SimulatedRobot("indoor", seed, start_pose=start, odom_scale=odom_scale)
-    loc = RepeatLocaliser(taught.poses, prepare_reference(taught.images, config.search_range_px), config)
-    law = make_law("smc", CommandLimits.for_robot(config.speed_mps + 0.1))
+    loc = RepeatLocaliser(taught.poses, prepare_reference(taught.images, config.image.search_range_px), config)
+    law = make_law("smc", CommandLimits.for_robot(config.reference.speed_mps + 0.1))
     path = taught.truth
     cumulative = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(path, axis=0).T))])
     command = (0.0, 0.0)

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import subprocess
 import sys
@@ -12,41 +11,61 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from retrace.core.planner_config import (
-    ConfigError,
-    PlannerConfig,
-    add_config_arguments,
-    config_from_args,
-    load_toml,
-)
+from retrace.core.planner_config import ConfigError, PlannerConfig, from_mapping
 from retrace.route import RouteError, RouteWriter, load_route
 from retrace.route.bank import prepare_route
 from retrace.route.info import draw, summarise
+from retrace.route.settings import add_config_arguments, config_from_args, load_toml
 
 ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_defaults_are_table_1_but_the_corrections() -> None:
     c = PlannerConfig()
-    assert (c.image_width_px, c.image_height_px, c.patch_size_px, c.search_range_px) == (115, 44, 9, 75)
-    assert (c.correlation_threshold, c.fov_deg, c.keyframe_distance_m, c.keyframe_angle_deg) == (0.1, 75.0, 0.1, 5.0)
-    assert (c.path_gain, c.search_neighbours, c.speed_mps) == (0.01, 3, 0.35)
-    assert (c.heading_gain, c.heading_innovation, c.heading_gate_deg) == (0.1, True, 6.5)
-    paper = PlannerConfig.paper()
+    assert (c.image.width_px, c.image.height_px, c.image.patch_size_px, c.image.search_range_px) == (115, 44, 9, 75)
+    assert (c.image.correlation_threshold, c.image.fov_deg) == (0.1, 75.0)
+    assert (c.teach.keyframe_distance_m, c.teach.keyframe_angle_deg) == (0.1, 5.0)
+    assert (c.corrections.path_gain, c.search.neighbours, c.reference.speed_mps) == (0.01, 3, 0.35)
+    corrections = c.corrections
+    assert (corrections.heading_gain, corrections.heading_innovation, corrections.heading_gate_deg) == (0.1, True, 6.5)
+    paper = PlannerConfig.paper().corrections
     assert (paper.path_gain, paper.heading_gain, paper.heading_innovation, paper.heading_gate_deg) == (
         0.01, 0.01, False, 0.0)
-    assert (c.correction_min_correlation, paper.correction_min_correlation) == (c.lost_correlation, 0.0)
-    assert (c.image_pose_at_capture, paper.image_pose_at_capture) == (True, False)
-    assert not c.offset_filter and not paper.offset_filter  # opt-in: measured in README
-    assert dataclasses.replace(paper, heading_gain=0.1, heading_innovation=True, heading_gate_deg=6.5,
-                               correction_min_correlation=c.lost_correlation, image_pose_at_capture=True) == c
+    assert (corrections.min_correlation, paper.min_correlation) == (c.states.lost_correlation, 0.0)
+    assert (corrections.image_pose_at_capture, paper.image_pose_at_capture) == (True, False)
+    assert not c.offset_filter.enabled and not PlannerConfig.paper().offset_filter.enabled  # opt-in: measured in README
+    assert PlannerConfig.paper().replace(heading_gain=0.1, heading_innovation=True, heading_gate_deg=6.5,
+                                         correction_min_correlation=c.states.lost_correlation,
+                                         image_pose_at_capture=True) == c
+
+
+def test_the_flat_keys_keep_their_order_and_round_trip() -> None:
+    """Routes and planner/setup store the flat keys in this order: a route taught now has the
+    manifest bytes (and so the digest) one taught before the grouping had."""
+    before_grouping = (
+        "image_width_px", "image_height_px", "patch_size_px", "search_range_px", "correlation_threshold", "fov_deg",
+        "crop_top", "crop_bottom", "keyframe_distance_m", "keyframe_angle_deg", "path_gain", "heading_gain",
+        "heading_innovation", "heading_gate_deg", "image_pose_at_capture", "correction_min_correlation",
+        "offset_filter", "scene_depth_m", "image_noise_deg", "skid_m_per_rt_s", "heading_drift_deg_per_rt_m",
+        "turn_drift_per_rt_rad", "initial_offset_m", "initial_heading_deg", "reorder_window_s",
+        "max_waiting_frames", "gain_rate_hz", "search_neighbours", "turning_ratio", "sequence_frames",
+        "relocalisation_gain", "relocalisation_margin", "speed_mps", "turn_rate_radps", "turn_accel_radps2",
+        "accel_mps2", "creep_speed_mps", "lookahead_m", "lookahead_rad", "reference_trail_m", "max_omega_radps",
+        "global_localisation", "min_init_correlation", "loop", "lost_correlation", "lost_after_s", "recover_frames",
+        "camera_timeout_s", "max_path_deviation_m", "max_odometry_speed_mps", "finish_tolerance_m"
+    )
+    flat = PlannerConfig().to_dict()
+    assert tuple(flat) == before_grouping
+    changed = PlannerConfig().replace(offset_filter=True, search_neighbours=4, reference_trail_m=0.0)
+    assert (changed.offset_filter.enabled, changed.search.neighbours, changed.reference.trail_m) == (True, 4, 0.0)
+    assert from_mapping(changed.to_dict()) == changed
 
 
 def test_paper_flag_starts_from_table_1() -> None:
     parser = argparse.ArgumentParser()
     add_config_arguments(parser)
     config = config_from_args(parser.parse_args(["--paper", "--set", "search_neighbours=2"]))
-    assert config == dataclasses.replace(PlannerConfig.paper(), search_neighbours=2)
+    assert config == PlannerConfig.paper().replace(search_neighbours=2)
 
 
 def test_toml_then_cli_overrides(tmp_path: Path) -> None:
@@ -57,8 +76,9 @@ def test_toml_then_cli_overrides(tmp_path: Path) -> None:
     args = parser.parse_args(["--config", str(toml), "--set", "search_neighbours=4", "--speed", "0.6",
                               "--set", "loop=true"])
     c = config_from_args(args)
-    assert (c.heading_gain, c.search_neighbours, c.speed_mps, c.loop) == (0.005, 4, 0.6, True)
-    assert load_toml(toml).speed_mps == 0.5
+    assert (c.corrections.heading_gain, c.search.neighbours, c.reference.speed_mps, c.states.loop) == (
+        0.005, 4, 0.6, True)
+    assert load_toml(toml).reference.speed_mps == 0.5
 
 
 @pytest.mark.parametrize("item", ["nonsense=1", "search_neighbours=two", "speed_mps=-1", "patch_size_px=8",
@@ -76,7 +96,7 @@ def frame(i: int) -> np.ndarray:
 
 
 def write_route(path: Path, n: int = 6) -> None:
-    with RouteWriter(path, PlannerConfig(keyframe_distance_m=0.2)) as w:
+    with RouteWriter(path, PlannerConfig().replace(keyframe_distance_m=0.2)) as w:
         for i in range(n):
             w.append(i * 10**8, (0.2 * i, 0.01 * i, 0.02 * i), frame(i))
 
@@ -85,7 +105,7 @@ def test_route_round_trip_records_parameters(tmp_path: Path) -> None:
     write_route(tmp_path / "r")
     route = load_route(tmp_path / "r")
     assert len(route.keyframes) == 6 and route.warnings == []
-    assert route.config.keyframe_distance_m == 0.2
+    assert route.config.teach.keyframe_distance_m == 0.2
     assert np.allclose(route.poses[3], (0.6, 0.03, 0.06))
     assert np.array_equal(route.read_image(route.keyframes[2]), frame(2))
     _poses, bank = prepare_route(route, route.config)

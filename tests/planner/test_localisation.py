@@ -142,14 +142,15 @@ def test_reference_speeds_turns_on_the_spot_and_continuity() -> None:
     turning = np.array([path.turning[path.split(sig)[0]] and sig < path.count - 1 for sig, _ in out])
     alpha = np.array([s.alpha_radps2 for _, s in out])
     # Within the limit up to the discretisation of the last braking step (one sample).
-    assert v.max() <= cfg.speed_mps + 1e-9 and np.abs(a).max() <= 1.5 * cfg.accel_mps2
+    assert v.max() <= cfg.reference.speed_mps + 1e-9 and np.abs(a).max() <= 1.5 * cfg.reference.accel_mps2
     assert np.all(v[turning] == 0.0) and np.all(w[turning] >= 0) and np.mean(w[turning] > 0) > 0.95  # CCW, v = 0
-    assert w.max() <= cfg.turn_rate_radps + 1e-9 and np.abs(alpha).max() <= 1.5 * cfg.turn_accel_radps2
+    turn_rate, turn_accel = cfg.reference.turn_rate_radps, cfg.reference.turn_accel_radps2
+    assert w.max() <= turn_rate + 1e-9 and np.abs(alpha).max() <= 1.5 * turn_accel
     # ω integrates to the taught 90° turn.
     assert np.sum(w[turning]) * STEP_NS * 1e-9 == pytest.approx(math.pi / 2, abs=0.05)
     assert np.all(np.abs(w[~turning]) < 1e-6)  # straight driving segments
     pos = np.array([(s.x_m, s.y_m) for _, s in out])
-    assert np.max(np.hypot(*np.diff(pos, axis=0).T)) <= cfg.speed_mps * STEP_NS * 1e-9 + 1e-3
+    assert np.max(np.hypot(*np.diff(pos, axis=0).T)) <= cfg.reference.speed_mps * STEP_NS * 1e-9 + 1e-3
     assert out[-1][1].vx_mps == 0.0 and out[-1][0] == pytest.approx(path.count - 1)
 
 
@@ -157,11 +158,11 @@ def test_reference_waits_for_a_robot_that_does_not_move() -> None:
     cfg = PlannerConfig()
     path = TaughtPath(np.array([(0.1 * i, 0.0, 0.0) for i in range(30)]), cfg.turning_distance_m)
     out = run_reference(path, cfg, robot_follows=False, steps=500)
-    assert max(sig for sig, _ in out) * 0.1 <= cfg.lookahead_m + 1e-9
+    assert max(sig for sig, _ in out) * 0.1 <= cfg.reference.lookahead_m + 1e-9
 
 
 def test_reference_curvature_gives_omega() -> None:
-    cfg = PlannerConfig(speed_mps=0.3)
+    cfg = PlannerConfig().replace(speed_mps=0.3)
     path = TaughtPath(arc_route(), cfg.turning_distance_m)
     out = run_reference(path, cfg, robot_follows=True, steps=400)
     mid = [s for sig, s in out if 5 < sig < 15 and abs(s.vx_mps - 0.3) < 1e-9]
@@ -198,10 +199,10 @@ def test_a_belief_that_jitters_does_not_push_the_reference_ahead_of_the_robot() 
                 leads.append((state.sigma - robot) * 0.1)
         return float(np.mean(leads)), float(np.min(leads))
 
-    trail = PlannerConfig(speed_mps=0.35)
+    trail = PlannerConfig().replace(speed_mps=0.35)
     held = trail.replace(reference_trail_m=0.0)
     lead, lowest = mean_lead_m(trail)
-    assert abs(lead) < 0.001 and lowest >= -trail.reference_trail_m - 1e-9
+    assert abs(lead) < 0.001 and lowest >= -trail.reference.trail_m - 1e-9
     lead_held, lowest_held = mean_lead_m(held)
     assert lead_held > 0.005 and lowest_held >= 0.0
 
@@ -216,8 +217,8 @@ def textured_route(n: int = 20) -> tuple[np.ndarray, np.ndarray, list[np.ndarray
 
 def make_localiser(**kw: object) -> tuple[RepeatLocaliser, list[np.ndarray]]:
     poses, stack, images = textured_route()
-    cfg = PlannerConfig(**kw)  # type: ignore[arg-type]
-    return RepeatLocaliser(poses, prepare_reference(stack, cfg.search_range_px), cfg), images
+    cfg = PlannerConfig().replace(**kw)
+    return RepeatLocaliser(poses, prepare_reference(stack, cfg.image.search_range_px), cfg), images
 
 
 def test_global_localisation_starts_at_the_matching_keyframe() -> None:
@@ -244,12 +245,12 @@ def test_garbage_images_lead_to_lost_and_stop() -> None:
     assert loc.state == LOST and "do not match" in loc.reason and ref.stop and ref.vx_mps == 0.0
     # Matching images again: back to repeating only after recover_frames good frames in a row.
     states = []
-    for _k in range(loc.config.recover_frames + 1):
+    for _k in range(loc.config.states.recover_frames + 1):
         t += STEP_NS
         loc.on_odometry(t, (0.0, 0.0, 0.0))
         loc.on_image(t + 1, images[0])
         states.append(loc.state)
-    assert states[: loc.config.recover_frames - 1] == [LOST] * (loc.config.recover_frames - 1)
+    assert states[: loc.config.states.recover_frames - 1] == [LOST] * (loc.config.states.recover_frames - 1)
     assert states[-1] == REPEATING and not loc.on_odometry(t + STEP_NS, (0.0, 0.0, 0.0)).stop
 
 
@@ -298,9 +299,9 @@ def test_loop_route_wraps_to_the_start_instead_of_finishing() -> None:
     poses = np.stack([np.sin(angles), 1 - np.cos(angles), angles], axis=1)  # a 1 m circle, CCW
     rng = np.random.default_rng(4)
     images = np.stack([patch_normalise(rng.integers(0, 256, (44, 115)).astype(np.uint8)) for _ in poses])
-    cfg = PlannerConfig(loop=True, global_localisation=False, path_gain=0.0, heading_gain=0.0,
-                        relocalisation_gain=0.0, lost_after_s=1e3)
-    loc = RepeatLocaliser(poses, prepare_reference(images, cfg.search_range_px), cfg)
+    cfg = PlannerConfig().replace(loop=True, global_localisation=False, path_gain=0.0, heading_gain=0.0,
+                                  relocalisation_gain=0.0, lost_after_s=1e3)
+    loc = RepeatLocaliser(poses, prepare_reference(images, cfg.image.search_range_px), cfg)
     loc.on_odometry(STEP_NS, (0.0, 0.0, 0.0))
     loc.on_image(STEP_NS + 1, images[0])
     segments, t = [], STEP_NS
@@ -375,8 +376,8 @@ def test_a_frame_that_barely_matches_does_not_correct() -> None:
         assert result is not None
         return max(result.correlations), result.heading_correction_rad, loc
 
-    best, heading, loc = run(PlannerConfig().correction_min_correlation)
-    assert PlannerConfig().lost_correlation > best > PlannerConfig().correlation_threshold
+    best, heading, loc = run(PlannerConfig().corrections.min_correlation)
+    assert PlannerConfig().states.lost_correlation > best > PlannerConfig().image.correlation_threshold
     assert heading == 0.0 and loc.rejected["correction_weak_match"] == 1
     _, heading, loc = run(0.0)
     assert heading != 0.0 and loc.rejected["correction_weak_match"] == 0
@@ -400,7 +401,7 @@ def test_a_turn_that_reverses_is_two_turns_for_the_reference() -> None:
         omegas.append(sample.omega_radps)
     omegas = np.array(omegas)
     flip = int(np.flatnonzero(omegas > 0)[0])
-    assert omegas[:flip].min() == pytest.approx(-cfg.turn_rate_radps, abs=1e-6)  # the turn reaches its rate
+    assert omegas[:flip].min() == pytest.approx(-cfg.reference.turn_rate_radps, abs=1e-6)  # the turn reaches its rate
     assert abs(omegas[flip - 1]) < 0.1 and omegas[flip] < 0.1  # and slows to ~0 where it reverses
 
 
@@ -434,7 +435,7 @@ def test_a_late_frame_is_judged_where_the_robot_was_when_it_was_taken() -> None:
     assert late[:2] == pytest.approx(on_time[:2], abs=1e-12)
     assert late[2].capture_lag_s == pytest.approx(3 * STEP_NS * 1e-9)  # the newest odometry was 60 ms newer
     late_newest = correction(late=True, at_capture=False)  # the public code's pairing
-    gain = PlannerConfig().heading_gain
+    gain = PlannerConfig().corrections.heading_gain
     assert late_newest[0] - on_time[0] == pytest.approx(gain * 0.24, rel=0.05)  # the 0.24 rad turned since
 
 

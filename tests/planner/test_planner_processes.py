@@ -97,7 +97,7 @@ def test_teach_saves_keyframes_and_survives_sigkill(processes, bus, tmp_path: Pa
     loaded = load_route(route)
     assert len(loaded.keyframes) == 12
     assert np.allclose(loaded.poses[:, 0], SPACING_M * np.arange(12))
-    assert loaded.camera_size == (160, 120) and loaded.config.keyframe_distance_m == 0.1
+    assert loaded.camera_size == (160, 120) and loaded.config.teach.keyframe_distance_m == 0.1
     assert len(loaded.images()) == 12
     assert max(s.keyframe_count for s in collector.states) == 12
 

@@ -44,7 +44,7 @@ def test_repeat_converges_from_offset_with_corrupted_odometry(taught: Taught, od
 def test_the_offset_filter_moves_the_belief_towards_a_sideways_start_and_converges(taught: Taught) -> None:
     """Started 0.3 m left of the path (and 10° left), the robot's belief starts on the path: the
     filter must move it left first (a wrong sign drives away) and the robot must still converge."""
-    run = repeat(taught, PlannerConfig(offset_filter=True), odom_scale=1.1, lateral_m=0.3, yaw_deg=10.0)
+    run = repeat(taught, PlannerConfig().replace(offset_filter=True), odom_scale=1.1, lateral_m=0.3, yaw_deg=10.0)
     n = len(run.cross_track_m)
     print(f"\noffset filter: cross-track last quarter {run.cross_track_m[3 * n // 4:].mean():.3f} "
           f"end {run.cross_track_m[-1]:.3f} m; Σ lateral corrections first 3 s "

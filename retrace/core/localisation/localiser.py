@@ -89,14 +89,15 @@ class RepeatLocaliser:
         self.good_streak = 0  # consecutive frames whose best correlation reached lost_correlation
         self.frame_interval_s = 0.0
         self.history: collections.deque[tuple[float, np.ndarray, np.ndarray]] = collections.deque(
-            maxlen=config.sequence_frames)
-        self.recent_headings: collections.deque[float] = collections.deque(maxlen=config.sequence_frames)
+            maxlen=config.search.sequence_frames)
+        self.recent_headings: collections.deque[float] = collections.deque(maxlen=config.search.sequence_frames)
         self.rejected: collections.Counter[str] = collections.Counter()
         self.ignored = ""  # why the last frame gave no correction ("" if it did)
         self._held: ReferenceSample | None = None
+        of = config.offset_filter
         self.offset_noise = offset_filter.OffsetNoise(
-            config.scene_depth_m, math.radians(config.image_noise_deg), config.skid_m_per_rt_s,
-            math.radians(config.heading_drift_deg_per_rt_m), config.turn_drift_per_rt_rad)
+            of.scene_depth_m, math.radians(of.image_noise_deg), of.skid_m_per_rt_s,
+            math.radians(of.heading_drift_deg_per_rt_m), of.turn_drift_per_rt_rad)
         self.offset_covariance = self._initial_covariance()
         self._filtered_at: tuple[int, Pose] | None = None  # stamp and odometry pose of the last frame
 
@@ -149,7 +150,7 @@ class RepeatLocaliser:
 
     def _at_capture(self, stamp_ns: int) -> tuple[int, float, Pose]:
         """Segment, u and taught-frame pose of the robot when the frame stamped ``stamp_ns`` was taken."""
-        if not self.config.image_pose_at_capture:
+        if not self.config.corrections.image_pose_at_capture:
             return self.segment, self.u, self._taught_pose()
         at = self.odom_history.pose_at(stamp_ns)
         assert at is not None  # a frame is corrected only after odometry
@@ -160,8 +161,8 @@ class RepeatLocaliser:
         return segment, u, taught
 
     def _initial_covariance(self) -> offset_filter.OffsetCovariance:
-        return offset_filter.OffsetCovariance.initial(self.config.initial_offset_m,
-                                                      math.radians(self.config.initial_heading_deg))
+        return offset_filter.OffsetCovariance.initial(self.config.offset_filter.initial_offset_m,
+                                                      math.radians(self.config.offset_filter.initial_heading_deg))
 
     def _restart_filter(self) -> None:
         self.offset_covariance = self._initial_covariance()
@@ -194,7 +195,7 @@ class RepeatLocaliser:
             assert self.odom is not None
             dt = (stamp_ns - self.odom_stamp_ns) * 1e-9
             jump = math.hypot(pose[0] - self.odom[0], pose[1] - self.odom[1])
-            if jump > self.config.max_odometry_speed_mps * dt + 0.01:
+            if jump > self.config.states.max_odometry_speed_mps * dt + 0.01:
                 self.rejected["odometry_jump"] += 1
                 return None
         self.odom, self.odom_stamp_ns = pose, stamp_ns
@@ -202,16 +203,16 @@ class RepeatLocaliser:
         if self.state != REPEATING:
             return self._stop_sample()
         self._relocate()
-        if self.cross_track_m > self.config.max_path_deviation_m:
+        if self.cross_track_m > self.config.states.max_path_deviation_m:
             return self._lose(f"off the route: {self.cross_track_m:.2f} m from the taught path")
         assert self.image_stamp_ns is not None and self.good_match_stamp_ns is not None
-        if (stamp_ns - self.image_stamp_ns) * 1e-9 > self.config.camera_timeout_s:
+        if (stamp_ns - self.image_stamp_ns) * 1e-9 > self.config.states.camera_timeout_s:
             return self._lose(f"camera stopped: no image for {(stamp_ns - self.image_stamp_ns) * 1e-9:.1f} s")
-        if (stamp_ns - self.good_match_stamp_ns) * 1e-9 > self.config.lost_after_s:
-            return self._lose(f"images do not match the route (correlation < {self.config.lost_correlation} "
+        if (stamp_ns - self.good_match_stamp_ns) * 1e-9 > self.config.states.lost_after_s:
+            return self._lose(f"images do not match the route (correlation < {self.config.states.lost_correlation} "
                               f"for {(stamp_ns - self.good_match_stamp_ns) * 1e-9:.1f} s)")
         if self._at_end():
-            if self.config.loop:
+            if self.config.states.loop:
                 self._wrap_loop()
             else:
                 self._enter(FINISHED, "end of the route reached")
@@ -235,7 +236,7 @@ class RepeatLocaliser:
         end = self.path.poses[-1]
         taught = self._taught_pose()
         return (self.u > 0.5 and math.hypot(taught[0] - end[0], taught[1] - end[1])
-                < self.config.finish_tolerance_m)
+                < self.config.states.finish_tolerance_m)
 
     def _wrap_loop(self) -> None:
         """Loop routes: continue from keyframe 0, assuming the route ends where it started."""
@@ -284,10 +285,10 @@ class RepeatLocaliser:
         """Global localisation (docs/visual-planner.md §7.2) or start at keyframe 0."""
         indices = np.arange(self.count)
         offsets, rhos = self._match(image, indices)
-        if self.config.global_localisation:
+        if self.config.states.global_localisation:
             b = int(np.argmax(rhos))
-            if rhos[b] < self.config.min_init_correlation:
-                self.reason = f"waiting: best correlation {rhos[b]:.3f} < {self.config.min_init_correlation}"
+            if rhos[b] < self.config.states.min_init_correlation:
+                self.reason = f"waiting: best correlation {rhos[b]:.3f} < {self.config.states.min_init_correlation}"
                 return None
             if b == 0 or (b == 1 and self.count > 2 and rhos[0] > rhos[2]):
                 start = 0
@@ -335,18 +336,18 @@ class RepeatLocaliser:
         segment, u, taught = self._at_capture(stamp_ns)
         self.capture_lag_s = max(0.0, (self.odom_stamp_ns - stamp_ns) * 1e-9) if self.odom_stamp_ns else 0.0
         lam = segment + min(max(u, 0.0), 1.0)
-        if cfg.offset_filter:
+        if cfg.offset_filter.enabled:
             self._predict_offset(stamp_ns, compose(self.transform, taught))
         n = min(segment + 1, self.count - 1)
-        lo = max(0, n - cfg.search_neighbours - 1)
-        hi = min(self.count - 1, n + cfg.search_neighbours + 1)
+        lo = max(0, n - cfg.search.neighbours - 1)
+        hi = min(self.count - 1, n + cfg.search.neighbours + 1)
         indices = np.arange(lo, hi + 1)
         offsets, rhos = self._match(image, indices)
         best = float(np.max(rhos))
-        self.good_streak = self.good_streak + 1 if best >= cfg.lost_correlation else 0
-        if best >= cfg.lost_correlation:
+        self.good_streak = self.good_streak + 1 if best >= cfg.states.lost_correlation else 0
+        if best >= cfg.states.lost_correlation:
             self.good_match_stamp_ns = stamp_ns
-            if self.state == LOST and self.good_streak >= cfg.recover_frames:
+            if self.state == LOST and self.good_streak >= cfg.states.recover_frames:
                 self._held = None
                 self.reference = ReferenceState(self.progress_lambda, 0.0, self.odom_stamp_ns)
                 self._restart_filter()
@@ -354,52 +355,53 @@ class RepeatLocaliser:
         scores = self._sequence_scores(indices, rhos, lam)
         # The vote is taken over keyframes within ±K_s of the belief, so it has no bias ahead.
         centre = round(lam)
-        eligible = np.where(np.abs(indices - centre) <= cfg.search_neighbours, scores, -np.inf)
+        eligible = np.where(np.abs(indices - centre) <= cfg.search.neighbours, scores, -np.inf)
         matched = int(indices[int(np.argmax(eligible))])
         rc = d_c = pull = lateral = 0.0
         turning = bool(self.path.turning[segment])
-        if best < cfg.correction_min_correlation:
+        if best < cfg.corrections.min_correlation:
             self.rejected["correction_weak_match"] += 1
         elif self.state == REPEATING and not turning:
             # Gains act per frame (docs/visual-planner.md §7.5); with gain_rate_hz they are per frame at that rate,
             # so a slower camera corrects as fast per second (docs/visual-planner.md §11 item 8).
-            rate = 1.0 if cfg.gain_rate_hz <= 0 else min(3.0, self.frame_interval_s * cfg.gain_rate_hz)
+            rate = 1.0 if cfg.inputs.gain_rate_hz <= 0 else min(3.0, self.frame_interval_s * cfg.inputs.gain_rate_hz)
             by_index = {int(j): float(r) for j, r in zip(indices, rhos, strict=True)}
             k_prev, k_next = n - 1 - lo, n - lo
-            fov, width = cfg.fov_deg, self.bank.width
+            fov, width = cfg.image.fov_deg, self.bank.width
             delta_prev = offset_to_rad(offsets[k_prev], fov, width)
             delta_next = offset_to_rad(offsets[k_next], fov, width)
-            if cfg.heading_innovation:
+            if cfg.corrections.heading_innovation:
                 delta_prev, delta_next = corrections.heading_innovations(
                     delta_prev, delta_next, taught[2], float(self.path.poses[n - 1, 2]),
                     float(self.path.poses[n, 2]))
             delta = corrections.heading_correction(delta_prev, delta_next, rhos[k_prev], rhos[k_next], u,
-                                                   1.0, cfg.correlation_threshold, turning)  # Δθ (rad)
-            if delta != 0.0 and cfg.offset_filter:
-                delta += self.path.left_offset(segment, taught) / cfg.scene_depth_m  # believed offset's parallax
+                                                   1.0, cfg.image.correlation_threshold, turning)  # Δθ (rad)
+            if delta != 0.0 and cfg.offset_filter.enabled:
+                # the believed offset's parallax
+                delta += self.path.left_offset(segment, taught) / cfg.offset_filter.scene_depth_m
             if delta != 0.0:
-                if not corrections.consistent_heading(delta, self.recent_headings, cfg.heading_gate_deg):
+                if not corrections.consistent_heading(delta, self.recent_headings, cfg.corrections.heading_gate_deg):
                     self.rejected["heading_outside_gate"] += 1
-                elif cfg.offset_filter:
+                elif cfg.offset_filter.enabled:
                     estimate = offset_filter.update(self.offset_covariance, delta, self.offset_noise,
-                                                    cfg.heading_gain * rate)
+                                                    cfg.corrections.heading_gain * rate)
                     self.offset_covariance = estimate.covariance
                     rc, lateral = -estimate.heading_rad, estimate.lateral_m
                 else:
-                    rc = cfg.heading_gain * rate * delta
+                    rc = cfg.corrections.heading_gain * rate * delta
                 self.recent_headings.append(delta)
-            pos = corrections.along_path_position(n, self.count, cfg.search_neighbours, by_index,
-                                                  u, cfg.correlation_threshold)
+            pos = corrections.along_path_position(n, self.count, cfg.search.neighbours, by_index,
+                                                  u, cfg.image.correlation_threshold)
             spacing = float(self.path.chords[segment])
-            d_c = corrections.along_path_correction(pos, spacing, cfg.path_gain * rate)
+            d_c = corrections.along_path_correction(pos, spacing, cfg.corrections.path_gain * rate)
             # Relocalisation: the sequence vote pulls progress towards it when it leads the belief.
             belief = lam
             k_belief = int(np.clip(round(belief), lo, hi)) - lo
             lead = scores[matched - lo] - scores[k_belief]
-            if (len(self.history) == self.history.maxlen and lead >= cfg.relocalisation_margin
-                    and rhos[matched - lo] >= cfg.correlation_threshold):
+            if (len(self.history) == self.history.maxlen and lead >= cfg.search.relocalisation_margin
+                    and rhos[matched - lo] >= cfg.image.correlation_threshold):
                 step = float(np.clip(matched - belief, -RELOCALISATION_SPAN, RELOCALISATION_SPAN))
-                pull = cfg.relocalisation_gain * rate * step * spacing
+                pull = cfg.search.relocalisation_gain * rate * step * spacing
             self._apply(rc, -d_c + pull, lateral)
         return CorrectionResult(stamp_ns, rc, -d_c + pull, matched, tuple(int(j) for j in indices),
                                 tuple(int(v) for v in offsets), tuple(float(v) for v in rhos),

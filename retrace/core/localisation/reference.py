@@ -90,8 +90,9 @@ def advance_reference(
     path: TaughtPath, state: ReferenceState, stamp_ns: int, robot_lambda: float, config: PlannerConfig,
 ) -> tuple[ReferenceState, ReferenceSample]:
     """Move the reference to ``stamp_ns`` and sample it; deterministic in the stamps."""
+    rc = config.reference  # speeds, accelerations, look-ahead, trail
     dt = 0.0 if state.stamp_ns is None else min(max((stamp_ns - state.stamp_ns) * 1e-9, 0.0), MAX_STEP_S)
-    floor = path.retreat(robot_lambda, config.reference_trail_m)  # the reference may trail the robot this far
+    floor = path.retreat(robot_lambda, rc.trail_m)  # the reference may trail the robot this far
     sigma = max(state.sigma, floor)
     i, _ = path.split(sigma)
     end = path.count - 1.0
@@ -101,9 +102,9 @@ def advance_reference(
         # Turn on the spot: ω ramps up and down with turn_accel, v = 0.
         speed = 0.0
         remaining = path.turn_remaining_rad(sigma)  # to the end of the turn, or where it reverses
-        allowed = min(config.turn_rate_radps, braking_speed(remaining, config.turn_accel_radps2, dt))
-        allowed = max(allowed, min(config.creep_speed_mps, config.turn_accel_radps2 * dt))
-        turn_rate = min(allowed, state.turn_rate_radps + config.turn_accel_radps2 * dt)
+        allowed = min(rc.turn_rate_radps, braking_speed(remaining, rc.turn_accel_radps2, dt))
+        allowed = max(allowed, min(rc.creep_speed_mps, rc.turn_accel_radps2 * dt))
+        turn_rate = min(allowed, state.turn_rate_radps + rc.turn_accel_radps2 * dt)
         sigma = path.advance(sigma, 0.0, turn_rate * dt, stop_at_turns=False)
         # the reference waits where the turn ends or reverses until the robot has turned that far
         last = path.turn_run_end[i]
@@ -116,16 +117,16 @@ def advance_reference(
             if (stamp_ns - held_since) * 1e-9 < TURN_HOLD_MAX_S:
                 sigma, turn_rate = run_end - TURN_HOLD, 0.0
     else:
-        to_stop = path.distance_to_stop(sigma, config.loop)
-        allowed = min(config.speed_mps, braking_speed(to_stop, config.accel_mps2, dt))
+        to_stop = path.distance_to_stop(sigma, config.states.loop)
+        allowed = min(rc.speed_mps, braking_speed(to_stop, rc.accel_mps2, dt))
         curvature = abs(path.sample(sigma).curvature_1pm)
         if curvature > 1e-9:
-            allowed = min(allowed, config.max_omega_radps / curvature)
+            allowed = min(allowed, rc.max_omega_radps / curvature)
         # The last step into a stop is at most accel·dt, so v reaches 0 within the acceleration limit.
-        allowed = max(allowed, min(config.creep_speed_mps, config.accel_mps2 * dt)) if to_stop > 1e-6 else 0.0
-        speed = min(allowed, state.speed_mps + config.accel_mps2 * dt)
+        allowed = max(allowed, min(rc.creep_speed_mps, rc.accel_mps2 * dt)) if to_stop > 1e-6 else 0.0
+        speed = min(allowed, state.speed_mps + rc.accel_mps2 * dt)
         sigma = path.advance(sigma, speed * dt, 0.0, stop_at_turns=True)
-    limit = path.advance(robot_lambda, config.lookahead_m, config.lookahead_rad, stop_at_turns=False)
+    limit = path.advance(robot_lambda, rc.lookahead_m, rc.lookahead_rad, stop_at_turns=False)
     sigma = min(max(sigma, floor), max(limit, robot_lambda))
     s = path.sample(sigma)
     previous_omega = (math.copysign(state.turn_rate_radps, path.yaw_spans[i]) if state.turn_rate_radps
@@ -142,8 +143,8 @@ def advance_reference(
         omega = s.curvature_1pm * speed
         accel = (speed - state.speed_mps) / dt if dt > 0 else 0.0
         alpha = _curvature_slope(path, sigma) * speed * speed + s.curvature_1pm * accel
-        if abs(omega) > config.max_omega_radps:
-            omega = math.copysign(config.max_omega_radps, omega)
+        if abs(omega) > rc.max_omega_radps:
+            omega = math.copysign(rc.max_omega_radps, omega)
     sample = ReferenceSample(s.x_m, s.y_m, s.yaw_rad, vx, omega, s.direction * accel, alpha,
                              round(sigma), sigma / max(path.count - 1, 1), False)
     held = held_since is not None and sigma == path.turn_run_end[i] + 1.0 - TURN_HOLD

@@ -31,10 +31,10 @@ from retrace.core.fields import by_name
 from retrace.core.freshness import StampJumps
 from retrace.core.localisation import CorrectionResult, ReferenceSample, RepeatLocaliser
 from retrace.core.localisation.input_order import Frame, InputOrder, Odometry
-from retrace.core.planner_config import ConfigError, add_config_arguments, config_from_args
-from retrace.processes.planner.setup import setup_message
+from retrace.core.planner_config import ConfigError
 from retrace.route.bank import normalise_frame, prepare_route
 from retrace.route.format import RouteError, load_route
+from retrace.route.settings import add_config_arguments, config_from_args, setup_message
 from retrace.runtime.arguments import ArgumentParser
 from retrace.runtime.help_text import plain
 from retrace.runtime.inputs import Inputs, fifo
@@ -104,8 +104,8 @@ class RepeatPlanner:
         self.corr_pub = bus.publisher(keys.PLANNER_CORRECTION, messages.Correction)
         self.state_pub = bus.publisher(keys.PLANNER_STATE, messages.PlannerState)
         self.setup_pub = bus.publisher(keys.PLANNER_SETUP, messages.PlannerSetup)
-        window_ns = round(config.reorder_window_s * 1e9)
-        self.order: InputOrder[messages.Image] = InputOrder(window_ns, config.max_waiting_frames)
+        window_ns = round(config.inputs.reorder_window_s * 1e9)
+        self.order: InputOrder[messages.Image] = InputOrder(window_ns, config.inputs.max_waiting_frames)
         # joins the lockstep once its inputs are subscribed (announce())
         self.pace = PaceReporter(runtime, upstream=keys.CAMERA_IMAGE, window_ns=window_ns, announce=False)
         self.odom_stamps, self.frame_stamps = StampJumps(MAX_STAMP_JUMP_NS), StampJumps(MAX_STAMP_JUMP_NS)
@@ -168,7 +168,7 @@ class RepeatPlanner:
             self.publish_correction(_correction_message(self.corr_pub.next_seq(), result, late,
                                                         self.localiser.transform))
             self.runtime.info["matched_keyframe"] = str(result.matched_keyframe)
-            if self.config.offset_filter:  # how sure the planner is of the robot's place across the path
+            if self.config.offset_filter.enabled:  # how sure the planner is of the robot's place across the path
                 cov = self.localiser.offset_covariance
                 self.runtime.info["offset_std_cm"] = f"{cov.lateral_std_m * 100:.1f}"
                 self.runtime.info["heading_std_deg"] = f"{math.degrees(cov.heading_std_rad):.2f}"
@@ -181,7 +181,7 @@ class RepeatPlanner:
         if differs and not self.runtime.counters["camera_differs"]:
             self.runtime.counters.add("camera_differs")  # the route's crop and FOV are used, as taught
             self.log.warning("the camera's settings %s differ from the route's (crop %.2f/%.2f, fov %.1f°)", camera,
-                             config.crop_top, config.crop_bottom, config.fov_deg)
+                             config.image.crop_top, config.image.crop_bottom, config.image.fov_deg)
         size = self.route.camera_size
         if (image.width, image.height) != size:
             self.runtime.counters.add("image_rejected")
@@ -254,7 +254,7 @@ def main(argv: list[str] | None = None) -> int:
     runtime.state = planner.localiser.state
     planner.publish_state(planner.localiser.state, planner.localiser.reason, runtime.now_ns())
     runtime.log.info("repeating route %s: %d keyframes, %.2f m/s", route.path, planner.localiser.count,
-                     config.speed_mps)
+                     config.reference.speed_mps)
     try:
         while not runtime.stop_event.is_set():
             inputs.wait(0.05)

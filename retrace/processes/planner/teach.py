@@ -19,9 +19,10 @@ from retrace.camera.frames import FrameError, camera_settings, decode_frame, say
 from retrace.core.localisation.input_order import InputOrder, Odometry
 from retrace.core.localisation.keyframes import keyframe_due, zeroed
 from retrace.core.localisation.odometry_history import OdometryHistory
-from retrace.core.planner_config import ConfigError, add_config_arguments, config_from_args
+from retrace.core.planner_config import ConfigError
 from retrace.processes.planner.repeat import merged_by_stamp
 from retrace.route.format import RouteError, RouteWriter
+from retrace.route.settings import add_config_arguments, config_from_args
 from retrace.runtime.arguments import ArgumentParser
 from retrace.runtime.help_text import plain
 from retrace.runtime.inputs import Inputs, fifo
@@ -58,8 +59,8 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     state_pub = runtime.bus.publisher(keys.PLANNER_STATE, messages.PlannerState)
     odometry = OdometryHistory()  # each keyframe gets the pose at its image's stamp
-    window_ns = round(config.reorder_window_s * 1e9)
-    order: InputOrder[messages.Image] = InputOrder(window_ns, config.max_waiting_frames)
+    window_ns = round(config.inputs.reorder_window_s * 1e9)
+    order: InputOrder[messages.Image] = InputOrder(window_ns, config.inputs.max_waiting_frames)
     inputs = Inputs(runtime.bus)
     odom_in = inputs.add(keys.ODOM, messages.WheelOdometry, fifo(1000))
     frame_in = inputs.add(keys.CAMERA_IMAGE, messages.Image, fifo(64))
@@ -95,7 +96,7 @@ def main(argv: list[str] | None = None) -> int:
             if taught_with != writer.config:  # the camera's crop and FOV go into the route
                 writer.set_config(taught_with)
                 log.info("camera settings stored with the route: crop top %.2f bottom %.2f, fov %.1f°",
-                         taught_with.crop_top, taught_with.crop_bottom, taught_with.fov_deg)
+                         taught_with.image.crop_top, taught_with.image.crop_bottom, taught_with.image.fov_deg)
         if size is not None and (image.width, image.height) != size:
             runtime.counters.add("image_rejected")
             log.warning("camera frame %dx%d differs from the route's %dx%d: rejected",
@@ -105,7 +106,7 @@ def main(argv: list[str] | None = None) -> int:
         if zero is None:
             zero = pose
         taught = zeroed(zero, pose)
-        if keyframe_due(last_saved, taught, config.keyframe_distance_m, config.keyframe_angle_deg):
+        if keyframe_due(last_saved, taught, config.teach.keyframe_distance_m, config.teach.keyframe_angle_deg):
             writer.append(image.stamp_ns, taught, frame)
             last_saved, size = taught, (image.width, image.height)
             runtime.counters.add("keyframes")
