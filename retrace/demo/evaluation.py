@@ -10,10 +10,11 @@ from typing import Any
 
 from retrace.bus import keys
 from retrace.core.metrics.config import MetricsConfig
-from retrace.core.metrics.report import RunReport, aggregate, evaluate_run, format_table, to_jsonable
+from retrace.core.metrics.report import RunReport, aggregate, evaluate_run, to_jsonable
 from retrace.core.metrics.trajectory import Trajectory
 from retrace.demo.figures import figure_4, odometry_in_world
 from retrace.demo.recorded_run import RecordedRun, load_recorded_run
+from retrace.demo.table import format_table
 
 #: Runs start at the route's start, and the built-in route passes over its start again at the
 #: end: anchor the first projection at arc length 0 instead of a global search.

@@ -16,11 +16,12 @@ from pathlib import Path
 from typing import Any
 
 from retrace.core.metrics.comparison import PairedDifference, compare_runs
-from retrace.core.metrics.report import RunReport, aggregate, format_table, to_jsonable
+from retrace.core.metrics.report import RunReport, aggregate, to_jsonable
 from retrace.demo.evaluation import evaluate_demo
 from retrace.demo.figures import sweep_figure
 from retrace.demo.health import RunHealth
 from retrace.demo.pipeline import DemoOptions, repeat, teach
+from retrace.demo.table import format_table
 from retrace.processes.planner.repeat import build_parser as build_repeat_parser
 from retrace.route.settings import config_from_args
 from retrace.sim.terrain import DEMO_TERRAINS

@@ -8,10 +8,11 @@ import math
 import numpy as np
 import pytest
 
-from retrace.core.metrics import Commands, MetricsConfig, Trajectory, aggregate, evaluate_run, format_table
+from retrace.core.metrics import Commands, MetricsConfig, Trajectory, aggregate, evaluate_run
 from retrace.core.metrics.planner_quality import PlannerFrames
 from retrace.core.metrics.report import GOAL_LAST_KEYFRAME, GOAL_LAST_TEACH_SAMPLE
 from retrace.core.metrics.window import END_STATIONARY, START_REFERENCE
+from retrace.demo.table import format_table
 from tests.metrics.routes import polyline_trajectory, u_turn_points
 
 SPEED_MPS = 0.3
@@ -67,8 +68,8 @@ def test_three_readings_of_distance_on_an_offset_late_run(good_report) -> None:
     # (ii) reference distance: 0.15 m behind, 3 cm aside.
     assert r.tracking is not None and r.along_track is not None
     assert r.tracking.ref_distance_mean_m == pytest.approx(math.hypot(0.15, 0.03), abs=0.01)
-    assert r.tracking.along_rms_m == pytest.approx(0.15, abs=0.01)
-    assert r.tracking.cross_mean_m == pytest.approx(0.03, abs=0.01)
+    assert r.tracking.ref_along_rms_m == pytest.approx(0.15, abs=0.01)
+    assert r.tracking.ref_cross_mean_m == pytest.approx(0.03, abs=0.01)
     assert r.along_track.mean_m == pytest.approx(-0.15, abs=0.01)
     # (iii) keyframe distance; (ii) ≥ (i) and (iii) ≥ (i).
     assert r.keyframes is not None and r.keyframes.pair_count == len(KEYFRAMES)
@@ -137,6 +138,38 @@ def test_without_reference_or_keyframes() -> None:
     table = format_table([("no reference", summary)])
     row = table.splitlines()[2]
     assert row.count("—") == 5  # MAE x, y, θ, (ii) and (iii)
+
+
+#: The run scalars eval.json and the tables have always named (more are derived as sections grow).
+NAMED_SCALARS = (
+    "mae_x_m", "mae_y_m", "mae_yaw_deg", "rms_x_m", "rms_y_m", "rms_yaw_deg", "ref_distance_mean_m",
+    "ref_distance_rms_m", "ref_distance_p95_m", "ref_distance_max_m", "ref_along_rms_m", "ref_cross_rms_m",
+    "cross_track_mean_m", "cross_track_rms_m", "cross_track_p95_m", "cross_track_max_m", "cross_track_bias_m",
+    "cross_track_arc_mean_m", "cross_track_arc_rms_m", "cross_track_arc_p95_m", "cross_track_arc_bias_m",
+    "cross_track_after_l0_mean_m", "cross_track_after_l0_max_m", "path_heading_mean_abs_deg",
+    "path_heading_rms_deg", "along_track_mean_m", "along_track_rms_m", "keyframe_distance_mean_m",
+    "keyframe_distance_rms_m", "keyframe_rms_lateral_m", "keyframe_rms_orientation_deg", "final_position_m",
+    "final_along_m", "final_lateral_m", "final_dx_m", "final_dy_m", "final_heading_deg", "duration_s",
+    "settling_distance_m", "drift_m_per_100m", "progress_fraction", "tv_speed_mps_per_s", "tv_yaw_rate_radps_per_s",
+    "yaw_rate_sign_changes_per_s", "saturated_fraction", "planner_image_within_one", "planner_image_exact",
+    "planner_belief_within_one", "planner_belief_exact", "planner_localisation_bias_m",
+    "planner_localisation_mean_abs_m", "planner_localisation_rms_m"
+)
+
+
+def test_scalars_are_derived_from_the_report_sections(good_report) -> None:
+    scalars = good_report.scalars()
+    assert set(NAMED_SCALARS) <= set(scalars)
+    r = good_report
+    assert scalars["cross_track_bias_m"] == r.cross_track.time.mean  # ErrorStats' names, the section's unit
+    assert scalars["ref_along_rms_m"] == r.tracking.ref_along_rms_m
+    assert scalars["final_heading_deg"] == r.final.heading_deg  # an angle in rad is reported in degrees
+    assert scalars["max_path_heading_error_deg"] == math.degrees(r.stability.max_path_heading_error_rad)
+    assert scalars["duration_s"] == r.window.duration_s and "t_start_s" not in scalars  # times are not figures
+    assert scalars["keyframe_distance_max_m"] == r.keyframes.distance_max_m  # every float field, not a hand list
+    no_reference = evaluate_run(TEACH, offset_run(0.03), keyframes=None).scalars()
+    assert set(no_reference) == set(scalars)
+    assert math.isnan(no_reference["mae_x_m"]) and math.isnan(no_reference["keyframe_distance_max_m"])
 
 
 def test_planner_frames_are_evaluated_against_gt_progress(good_report) -> None:

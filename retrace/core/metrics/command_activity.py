@@ -21,7 +21,7 @@ class CommandActivity:
     yaw_rate_sign_changes_per_s: float
     saturated_fraction: float
     command_count: int
-    duration_s: float
+    duration_s: float = dataclasses.field(metadata={"scalar": None})  # the window's, about
 
 
 def command_activity(commands: Commands, config: MetricsConfig | None = None) -> CommandActivity:

@@ -1,15 +1,16 @@
-"""One run's evaluation against the teach ground truth, aggregation over runs, and Table 2.
+"""One run's evaluation against the teach ground truth, and aggregation over runs.
 
 ``evaluate_run`` wires the metric modules together in the order docs/metrics.md prescribes:
 resample (§1) → window start (§1.1) → monotone projection (§3.1) → window end → per-window
-statistics (§2–§7). ``aggregate`` and ``format_table`` follow the reporting rules of §8:
-every "distance error" is named by its reading (i), (ii) or (iii).
+statistics (§2–§7). ``aggregate`` summarises runs as §8 asks; the table that presents them (every
+"distance error" named by its reading (i), (ii) or (iii)) is ``retrace.demo.table``.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+import typing
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -31,6 +32,7 @@ from retrace.core.metrics.keyframes import KeyframeStats, keyframe_errors, keyfr
 from retrace.core.metrics.path import project, taught_path, turn_sweep_excess
 from retrace.core.metrics.planner_quality import PlannerFrames, PlannerQuality, planner_quality
 from retrace.core.metrics.stability import StabilityReport, stability
+from retrace.core.metrics.statistics import ErrorStats
 from retrace.core.metrics.success import SuccessVerdict, judge_success, wilson_interval
 from retrace.core.metrics.tracking import TrackingStats, tracking_errors, tracking_stats
 from retrace.core.metrics.trajectory import (
@@ -98,65 +100,15 @@ class RunReport:
         return self.success.success
 
     def scalars(self) -> dict[str, float]:
-        """The flat per-run numbers that ``aggregate`` summarises (NaN where not measured)."""
-        t, c, ca = self.tracking, self.cross_track.time, self.cross_track.arc
-        c0 = self.cross_track_after_l0.time
-        k, at, ac, pq = self.keyframes, self.along_track, self.command_activity, self.planner
-        out = {
-            "mae_x_m": t.mae_x_m if t else NAN,
-            "mae_y_m": t.mae_y_m if t else NAN,
-            "mae_yaw_deg": t.mae_yaw_deg if t else NAN,
-            "rms_x_m": t.rms_x_m if t else NAN,
-            "rms_y_m": t.rms_y_m if t else NAN,
-            "rms_yaw_deg": t.rms_yaw_deg if t else NAN,
-            "ref_distance_mean_m": t.ref_distance_mean_m if t else NAN,
-            "ref_distance_rms_m": t.ref_distance_rms_m if t else NAN,
-            "ref_distance_p95_m": t.ref_distance_p95_m if t else NAN,
-            "ref_distance_max_m": t.ref_distance_max_m if t else NAN,
-            "ref_along_rms_m": t.along_rms_m if t else NAN,
-            "ref_cross_rms_m": t.cross_rms_m if t else NAN,
-            "cross_track_mean_m": c.mean_abs,
-            "cross_track_rms_m": c.rms,
-            "cross_track_p95_m": c.p95,
-            "cross_track_max_m": c.max_abs,
-            "cross_track_bias_m": c.mean,
-            "cross_track_arc_mean_m": ca.mean_abs,
-            "cross_track_arc_rms_m": ca.rms,
-            "cross_track_arc_p95_m": ca.p95,
-            "cross_track_arc_bias_m": ca.mean,
-            "cross_track_after_l0_mean_m": c0.mean_abs,
-            "cross_track_after_l0_max_m": c0.max_abs,
-            "path_heading_mean_abs_deg": self.path_heading.mean_abs_deg,
-            "path_heading_rms_deg": self.path_heading.rms_deg,
-            "along_track_mean_m": at.mean_m if at else NAN,
-            "along_track_rms_m": at.rms_m if at else NAN,
-            "keyframe_distance_mean_m": k.distance_mean_m if k else NAN,
-            "keyframe_distance_rms_m": k.distance_rms_m if k else NAN,
-            "keyframe_rms_lateral_m": k.rms_lateral_m if k else NAN,
-            "keyframe_rms_orientation_deg": k.rms_orientation_deg if k else NAN,
-            "final_position_m": self.final.position_m,
-            "final_along_m": self.final.along_m,
-            "final_lateral_m": self.final.lateral_m,
-            "final_dx_m": self.final.dx_m,
-            "final_dy_m": self.final.dy_m,
-            "final_heading_deg": self.final.heading_deg,
-            "duration_s": self.window.duration_s,
-            "settling_distance_m": self.stability.settling_distance_m,
-            "drift_m_per_100m": self.stability.drift_m_per_100m,
-            "progress_fraction": self.stability.progress_fraction,
-            "tv_speed_mps_per_s": ac.tv_speed_mps_per_s if ac else NAN,
-            "tv_yaw_rate_radps_per_s": ac.tv_yaw_rate_radps_per_s if ac else NAN,
-            "yaw_rate_sign_changes_per_s": ac.yaw_rate_sign_changes_per_s if ac else NAN,
-            "saturated_fraction": ac.saturated_fraction if ac else NAN,
-            "planner_image_within_one": pq.image_within_one if pq else NAN,
-            "planner_image_exact": pq.image_exact if pq else NAN,
-            "planner_belief_within_one": pq.belief_within_one if pq else NAN,
-            "planner_belief_exact": pq.belief_exact if pq else NAN,
-            "planner_localisation_bias_m": pq.localisation_bias_m if pq else NAN,
-            "planner_localisation_mean_abs_m": pq.localisation_mean_abs_m if pq else NAN,
-            "planner_localisation_rms_m": pq.localisation_rms_m if pq else NAN,
-        }
-        return {key: float(value) for key, value in out.items()}
+        """The flat per-run numbers that ``aggregate`` summarises (NaN where not measured), derived
+        from the sections of :data:`SCALAR_SECTIONS`."""
+        out: dict[str, float] = {}
+        for path, cls, prefix, unit in SCALAR_SECTIONS:
+            section: Any = self
+            for name in path.split("."):
+                section = None if section is None else getattr(section, name)
+            out.update(section_scalars(cls, section, prefix, unit))
+        return out
 
     def to_dict(self, include_series: bool = False) -> dict[str, Any]:
         """A JSON-serialisable dict (NaN → None, arrays → lists)."""
@@ -167,6 +119,42 @@ class RunReport:
         if include_series:
             out["series"] = self.series
         return to_jsonable(out)
+
+
+#: Where a run's scalars come from: (section of the report, its class, name prefix, unit suffix).
+#: Every float field of a section is a scalar named prefix + its name (or the field's ``scalar``
+#: metadata; None: not a scalar) + the unit suffix; an angle in rad is reported in degrees
+#: (``…_rad`` → ``…_deg``). Counts and flags are not scalars. A section that was not measured
+#: (no reference, no keyframes) gives NaN for each of its names.
+SCALAR_SECTIONS: tuple[tuple[str, type, str, str], ...] = (
+    ("tracking", TrackingStats, "", ""),
+    ("cross_track.time", ErrorStats, "cross_track_", "_m"),
+    ("cross_track.arc", ErrorStats, "cross_track_arc_", "_m"),
+    ("cross_track_after_l0.time", ErrorStats, "cross_track_after_l0_", "_m"),
+    ("path_heading", PathHeadingStats, "path_heading_", ""),
+    ("along_track", AlongTrackStats, "along_track_", ""),
+    ("keyframes", KeyframeStats, "keyframe_", ""),
+    ("final", FinalErrors, "final_", ""),
+    ("window", EvaluationWindow, "", ""),
+    ("stability", StabilityReport, "", ""),
+    ("command_activity", CommandActivity, "", ""),
+    ("planner", PlannerQuality, "planner_", ""),
+)
+
+
+def section_scalars(cls: type, section: Any, prefix: str, unit: str) -> dict[str, float]:
+    """The scalars of one section (an instance of ``cls``, or None: NaN for each)."""
+    out: dict[str, float] = {}
+    hints = typing.get_type_hints(cls)
+    for field in dataclasses.fields(cls):
+        name = field.metadata.get("scalar", field.name)
+        if name is None or hints[field.name] is not float:
+            continue
+        value = NAN if section is None else float(getattr(section, field.name))
+        if name.endswith("_rad"):
+            name, value = name[:-4] + "_deg", math.degrees(value)
+        out[prefix + name + unit] = value
+    return out
 
 
 def to_jsonable(value: Any) -> Any:
@@ -397,94 +385,3 @@ def aggregate(reports: Sequence[RunReport]) -> dict[str, Any]:
             },
         }
     )
-
-
-def _cell(value: float | None, digits: int = 3) -> str:
-    return "—" if value is None else f"{value:.{digits}f}"
-
-
-def _metric(summary: Mapping[str, Any], key: str, stat: str = "mean", digits: int = 3) -> str:
-    entry = summary["metrics"].get(key)
-    return "—" if entry is None else _cell(entry[stat], digits)
-
-
-def _pooled_cell(summary: Mapping[str, Any], axis: str) -> str:
-    pooled = summary[f"pooled_abs_{axis}_m"]
-    if pooled["mean"] is None:
-        return "—"
-    return f"{pooled['mean']:.3f}±{pooled['std']:.3f}"
-
-
-TABLE_COLUMNS = (
-    "Method",
-    "n",
-    "MAE x (m)",
-    "MAE y (m)",
-    "MAE θ (deg)",
-    "mean dist. (i) cross-track (m)",
-    "mean dist. (ii) ref. (m)",
-    "mean dist. (iii) keyframe (m)",
-    "max dist. (i) (m)",
-    "Success",
-    "Stability",
-)
-
-
-def format_table(rows: Sequence[tuple[str, Mapping[str, Any]]]) -> str:
-    """A Markdown table in the layout of the paper's Table 2, one row per (method, aggregate(...)).
-
-    Returns the text (the caller prints it), with notes naming each distance reading and the
-    settings used.
-    """
-    lines = ["| " + " | ".join(TABLE_COLUMNS) + " |", "|" + "---|" * len(TABLE_COLUMNS)]
-    for method, summary in rows:
-        lo, hi = summary["success_interval_95"]
-        success = (
-            f"{summary['successes']}/{summary['n_runs']} ({100 * summary['success_rate']:.0f} %, "
-            f"95 % CI {_cell(lo, 2)}–{_cell(hi, 2)})"
-        )
-        unstable = summary["n_runs"] - summary["stable_runs"]
-        stability_cell = "Stable" if unstable == 0 else f"Unstable ({unstable}/{summary['n_runs']})"
-        cells = [
-            method,
-            str(summary["n_runs"]),
-            _pooled_cell(summary, "x"),
-            _pooled_cell(summary, "y"),
-            _metric(summary, "mae_yaw_deg", digits=2),
-            _metric(summary, "cross_track_mean_m"),
-            _metric(summary, "ref_distance_mean_m"),
-            _metric(summary, "keyframe_distance_mean_m"),
-            _metric(summary, "cross_track_max_m", stat="max"),
-            success,
-            stability_cell,
-        ]
-        lines.append("| " + " | ".join(cells) + " |")
-    notes = _table_notes(rows)
-    return "\n".join([*lines, "", *notes])
-
-
-def _table_notes(rows: Sequence[tuple[str, Mapping[str, Any]]]) -> list[str]:
-    if not rows:
-        return []
-    settings = rows[0][1]["settings"]
-    c = settings["config"]
-    s = c["success"]
-    return [
-        "MAE: mean |e| of the time-indexed error q − r(t) over all samples of all runs; ± is the std of |e| (pooled).",
-        "Distance error, three readings (the paper does not state which it used):",
-        f"  (i) cross-track: mean |d| to the dense taught polyline (point-to-segment, monotone window "
-        f"−{c['window_back_m']}/+{c['window_forward_m']} m), time-averaged; mean over runs.",
-        "  max dist. (i): the largest |d| of any run.",
-        "  (ii) reference distance: mean |(e_x, e_y)| to the time-indexed reference point (— without a reference);",
-        "       r(t) is the reference the run's own planner published, for the baseline too (docs/metrics.md §1 would",
-        "       take the SMC run's; against it the baseline, about 1 m behind its pace, reads ~1 m); MAE x, y, θ too.",
-        "  (iii) keyframe distance: mean |p_K − p_q| after Hungarian assignment (±20 % window, 30° gate).",
-        f"Success: goal ≤ {s['goal_radius_m']} m and ≤ {math.degrees(s['goal_heading_rad']):.0f}°, max |d| ≤ "
-        f"{s['max_cross_track_m']} m, duration ≤ {s['duration_factor']}× nominal, no intervention/collision/fault; "
-        "Wilson 95 % interval.",
-        "Stability: S1 bounded (|d|; |e_ψ| ≤ 45° to the teach heading, on turns on the spot ≤ 45° outside the "
-        "turn's sweep), S2 settling for off-path starts, S3 no backtracking > "
-        f"{c['max_backtrack_m']} m and ≥ {100 * c['min_progress_fraction']:.0f} % progress.",
-        f"Ground truth resampled at {c['resample_rate_hz']} Hz; window start: {', '.join(settings['start_rules'])}; "
-        f"end: {', '.join(settings['end_rules'])}; L0 = {c['exclude_first_m']} m (off-path starts only).",
-    ]

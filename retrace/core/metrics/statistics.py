@@ -14,12 +14,13 @@ NAN = float("nan")
 class ErrorStats:
     """mean |e|, RMS, P95 of |e|, max |e|, signed mean and std of |e| over n samples."""
 
-    mean_abs: float
-    rms: float
-    p95: float
-    max_abs: float
-    mean: float
-    std_abs: float
+    # ``scalar``: the name of the figure in a run's scalars (report.py; the section adds its unit)
+    mean_abs: float = dataclasses.field(metadata={"scalar": "mean"})
+    rms: float = dataclasses.field(metadata={"scalar": "rms"})
+    p95: float = dataclasses.field(metadata={"scalar": "p95"})
+    max_abs: float = dataclasses.field(metadata={"scalar": "max"})
+    mean: float = dataclasses.field(metadata={"scalar": "bias"})
+    std_abs: float = dataclasses.field(metadata={"scalar": "std"})
     count: int
 
 

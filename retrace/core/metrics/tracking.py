@@ -67,10 +67,10 @@ class TrackingStats:
     ref_distance_rms_m: float
     ref_distance_p95_m: float
     ref_distance_max_m: float
-    along_mean_m: float
-    along_rms_m: float
-    cross_mean_m: float
-    cross_rms_m: float
+    ref_along_mean_m: float
+    ref_along_rms_m: float
+    ref_cross_mean_m: float
+    ref_cross_rms_m: float
     sample_count: int
 
 
@@ -92,10 +92,10 @@ def tracking_stats(errors: TrackingErrors) -> TrackingStats:
         ref_distance_rms_m=ref.rms,
         ref_distance_p95_m=ref.p95,
         ref_distance_max_m=ref.max_abs,
-        along_mean_m=along.mean,
-        along_rms_m=along.rms,
-        cross_mean_m=cross.mean,
-        cross_rms_m=cross.rms,
+        ref_along_mean_m=along.mean,
+        ref_along_rms_m=along.rms,
+        ref_cross_mean_m=cross.mean,
+        ref_cross_rms_m=cross.rms,
         sample_count=ex.count,
     )
 

@@ -24,14 +24,14 @@ END_DATA = "end of data"
 class EvaluationWindow:
     """t_start, t_end and the rule that set each (a table must state them)."""
 
-    t_start_s: float
-    t_end_s: float
+    t_start_s: float = dataclasses.field(metadata={"scalar": None})  # times, not figures of a run
+    t_end_s: float = dataclasses.field(metadata={"scalar": None})
     start_rule: str
     end_rule: str
+    duration_s: float = dataclasses.field(init=False)
 
-    @property
-    def duration_s(self) -> float:
-        return self.t_end_s - self.t_start_s
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "duration_s", self.t_end_s - self.t_start_s)
 
 
 def _still_intervals(repeat: Trajectory, config: MetricsConfig) -> NDArray[np.bool_]:
