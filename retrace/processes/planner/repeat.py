@@ -28,18 +28,18 @@ from retrace import messages
 from retrace.bus import keys
 from retrace.camera.frames import FrameError, camera_settings, decode_frame, says_anything
 from retrace.core.fields import by_name
-from retrace.core.freshness import StampJumps
 from retrace.core.localisation import CorrectionResult, ReferenceSample, RepeatLocaliser
-from retrace.core.localisation.input_order import Frame, InputOrder, Odometry
+from retrace.core.localisation.input_order import Frame, Odometry
 from retrace.core.planner_config import ConfigError
 from retrace.route.bank import normalise_frame, prepare_route
 from retrace.route.format import RouteError, load_route
 from retrace.route.settings import add_config_arguments, config_from_args, setup_message
 from retrace.runtime.arguments import ArgumentParser
 from retrace.runtime.help_text import plain
-from retrace.runtime.inputs import Inputs, fifo
+from retrace.runtime.inputs import fifo
+from retrace.runtime.node import InputSpec, Node, NodeSpec, OutputSpec
 from retrace.runtime.pace import PaceReporter
-from retrace.runtime.process import ProcessRuntime, add_process_arguments
+from retrace.runtime.process import add_process_arguments
 
 #: Odometry messages kept while the loop is busy (50 Hz × 20 s).
 ODOM_QUEUE = 1000
@@ -62,6 +62,28 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+SPEC = NodeSpec(
+    name="planner", command="repeat", parser=build_parser, paced=True,
+    about="localises along a taught route and publishes the controllers' reference",
+    inputs=(
+        InputSpec(keys.ODOM, messages.WheelOdometry, "wheel odometry: a reference for each", policy=fifo(ODOM_QUEUE),
+                  ordered=True),
+        InputSpec(keys.CAMERA_IMAGE, messages.Image, "frames, each judged once odometry a reorder window past it "
+                  "has come", policy=fifo(FRAME_QUEUE), ordered=True),
+    ),
+    outputs=(
+        OutputSpec(keys.PLANNER_REFERENCE, messages.Reference, "one per odometry message",
+                   "the pose and velocities to track (stop when lost or finished)", command=True),
+        OutputSpec(keys.PLANNER_CORRECTION, messages.Correction, "one per frame",
+                   "how each frame was handled and what it corrected", tools=True),
+        OutputSpec(keys.PLANNER_STATE, messages.PlannerState, "on change", "repeating, lost, finished, why",
+                   tools=True),
+        OutputSpec(keys.PLANNER_SETUP, messages.PlannerSetup, "at start, every 2 s",
+                   "route, digest and every setting, for replay --check", tools=True),
+    ),
+)
+
+
 def _reference_message(seq: int, stamp_ns: int, s: ReferenceSample) -> messages.Reference:
     return by_name(messages.Reference, s, seq=seq, stamp_ns=stamp_ns, frame_id="odom")
 
@@ -78,65 +100,30 @@ def _no_correction(seq: int, stamp_ns: int, handling: str, late_after_odom_ns: i
                                late_after_odom_ns)
 
 
-def merged_by_stamp(odoms: list[messages.WheelOdometry],
-                    frames: list[messages.Image]) -> list[messages.WheelOdometry | messages.Image]:
-    """Two arrival-ordered lists as one, the smaller stamp first (odometry first on a tie)."""
-    out: list[messages.WheelOdometry | messages.Image] = []
-    i = j = 0
-    while i < len(odoms) or j < len(frames):
-        if j >= len(frames) or (i < len(odoms) and odoms[i].stamp_ns <= frames[j].stamp_ns):
-            out.append(odoms[i])
-            i += 1
-        else:
-            out.append(frames[j])
-            j += 1
-    return out
-
-
 class RepeatPlanner:
-    """The localiser, its input order and its outputs; called from the process loop only."""
+    """The localiser and its outputs; the runtime hands it its inputs in stamp order."""
 
-    def __init__(self, runtime: ProcessRuntime, route, config, localiser: RepeatLocaliser) -> None:
+    def __init__(self, runtime: Node, route, config, localiser: RepeatLocaliser) -> None:
         self.runtime, self.route, self.config, self.localiser = runtime, route, config, localiser
         self.log = runtime.log
-        bus = runtime.bus
-        self.ref_pub = bus.publisher(keys.PLANNER_REFERENCE, messages.Reference, command=True)
-        self.corr_pub = bus.publisher(keys.PLANNER_CORRECTION, messages.Correction)
-        self.state_pub = bus.publisher(keys.PLANNER_STATE, messages.PlannerState)
-        self.setup_pub = bus.publisher(keys.PLANNER_SETUP, messages.PlannerSetup)
+        self.ref_pub = runtime.output(keys.PLANNER_REFERENCE)
+        self.corr_pub = runtime.output(keys.PLANNER_CORRECTION)
+        self.state_pub = runtime.output(keys.PLANNER_STATE)
+        self.setup_pub = runtime.output(keys.PLANNER_SETUP)
         window_ns = round(config.inputs.reorder_window_s * 1e9)
-        self.order: InputOrder[messages.Image] = InputOrder(window_ns, config.inputs.max_waiting_frames)
-        # joins the lockstep once its inputs are subscribed (announce())
-        self.pace = PaceReporter(runtime, upstream=keys.CAMERA_IMAGE, window_ns=window_ns, announce=False)
-        self.odom_stamps, self.frame_stamps = StampJumps(MAX_STAMP_JUMP_NS), StampJumps(MAX_STAMP_JUMP_NS)
+        self.order = runtime.in_stamp_order(self.take, window_ns, config.inputs.max_waiting_frames,
+                                            max_stamp_jump_ns=MAX_STAMP_JUMP_NS)
+        self.pace = PaceReporter(runtime, upstream=keys.CAMERA_IMAGE, window_ns=window_ns)  # inputs subscribed
         self.frame_lags_ns: collections.deque[int] = collections.deque(maxlen=1000)
         self.next_setup_s = 0.0
 
     # ------------------------------------------------------------------ inputs
-    def take(self, message: messages.WheelOdometry | messages.Image) -> None:
-        """One input, in the order the loop merged them."""
-        is_odom = isinstance(message, messages.WheelOdometry)
-        guard = self.odom_stamps if is_odom else self.frame_stamps
-        verdict = guard.offer(message.stamp_ns)
-        if verdict == "hold":
-            self.runtime.counters.add("stamp_jumps_held")
-            self.log.warning("%s stamped %.3f s, far from the last one (%.3f s): ignored unless the next agree",
-                             "odometry" if is_odom else "frame", message.stamp_ns / 1e9, guard.last_ns / 1e9)
-            return
-        if verdict == "jump":
-            self.runtime.counters.add("stamp_jumps_taken")
-            self.log.warning("%s stamps jumped to %.3f s and went on from there", "odometry" if is_odom else "frame",
-                             message.stamp_ns / 1e9)
-        if is_odom:
-            events = self.order.odometry(message.stamp_ns, message)
+    def take(self, event: Odometry[messages.WheelOdometry] | Frame[messages.Image]) -> None:
+        """One input, in stamp order."""
+        if isinstance(event, Odometry):
+            self.on_odometry(event.item)
         else:
-            self.runtime.counters.add("frames_received")
-            events = self.order.frame(message.stamp_ns, message)
-        for event in events:
-            if isinstance(event, Odometry):
-                self.on_odometry(event.item)
-            else:
-                self.on_frame(event)
+            self.on_frame(event)
 
     def on_odometry(self, odom: messages.WheelOdometry) -> None:
         sample = self.localiser.on_odometry(odom.stamp_ns, (odom.x_m, odom.y_m, odom.yaw_rad))
@@ -243,27 +230,19 @@ def main(argv: list[str] | None = None) -> int:
     except (ConfigError, RouteError) as exc:
         print(f"retrace repeat: {exc}", file=sys.stderr)
         return 1
-    runtime = ProcessRuntime("planner", args)
+    node = Node(SPEC, args)
     for warning in route.warnings:
-        runtime.log.warning("route %s: %s", route.path, warning)
-    planner = RepeatPlanner(runtime, route, config, RepeatLocaliser(poses, bank, config))
-    inputs = Inputs(runtime.bus)
-    odometry = inputs.add(keys.ODOM, messages.WheelOdometry, fifo(ODOM_QUEUE))
-    frames = inputs.add(keys.CAMERA_IMAGE, messages.Image, fifo(FRAME_QUEUE))
-    planner.pace.announce()
-    runtime.state = planner.localiser.state
-    planner.publish_state(planner.localiser.state, planner.localiser.reason, runtime.now_ns())
-    runtime.log.info("repeating route %s: %d keyframes, %.2f m/s", route.path, planner.localiser.count,
-                     config.reference.speed_mps)
+        node.log.warning("route %s: %s", route.path, warning)
+    planner = RepeatPlanner(node, route, config, RepeatLocaliser(poses, bank, config))
+    node.state = planner.localiser.state
+    planner.publish_state(planner.localiser.state, planner.localiser.reason, node.now_ns())
+    node.log.info("repeating route %s: %d keyframes, %.2f m/s", route.path, planner.localiser.count,
+                  config.reference.speed_mps)
     try:
-        while not runtime.stop_event.is_set():
-            inputs.wait(0.05)
-            for message in merged_by_stamp(odometry.take_all(), frames.take_all()):
-                planner.take(message)
-            planner.housekeeping()
+        node.run(tick=planner.housekeeping)
     finally:
         try:
-            planner.publish_state("idle", "repeat stopped", runtime.now_ns())
+            planner.publish_state("idle", "repeat stopped", node.now_ns())
         finally:
-            runtime.close()
+            node.close()
     return 0

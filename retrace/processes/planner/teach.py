@@ -16,18 +16,20 @@ import sys
 from retrace import messages
 from retrace.bus import keys
 from retrace.camera.frames import FrameError, camera_settings, decode_frame, says_anything
-from retrace.core.localisation.input_order import InputOrder, Odometry
+from retrace.core.localisation.input_order import Frame, Odometry
 from retrace.core.localisation.keyframes import keyframe_due, zeroed
 from retrace.core.localisation.odometry_history import OdometryHistory
-from retrace.core.planner_config import ConfigError
-from retrace.processes.planner.repeat import merged_by_stamp
+from retrace.core.localisation.se2 import Pose
+from retrace.core.planner_config import ConfigError, PlannerConfig
+from retrace.processes.planner.repeat import FRAME_QUEUE, ODOM_QUEUE
 from retrace.route.format import RouteError, RouteWriter
 from retrace.route.settings import add_config_arguments, config_from_args
 from retrace.runtime.arguments import ArgumentParser
 from retrace.runtime.help_text import plain
-from retrace.runtime.inputs import Inputs, fifo
+from retrace.runtime.inputs import fifo
+from retrace.runtime.node import InputSpec, Node, NodeSpec, OutputSpec
 from retrace.runtime.pace import PaceReporter
-from retrace.runtime.process import ProcessRuntime, add_process_arguments
+from retrace.runtime.process import add_process_arguments
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -41,6 +43,94 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+SPEC = NodeSpec(
+    name="planner", command="teach", parser=build_parser, paced=True,
+    about="saves a keyframe (image and odometry pose) every τ_s metres or τ_θ degrees while the robot is driven",
+    inputs=(
+        InputSpec(keys.ODOM, messages.WheelOdometry, "wheel odometry: each keyframe's pose at its image's stamp",
+                  policy=fifo(ODOM_QUEUE), ordered=True),
+        InputSpec(keys.CAMERA_IMAGE, messages.Image, "frames, taken once odometry a reorder window past them "
+                  "has come", policy=fifo(FRAME_QUEUE), ordered=True),
+    ),
+    outputs=(OutputSpec(keys.PLANNER_STATE, messages.PlannerState, "per keyframe", "teaching, keyframe count",
+                        tools=True),),
+)
+
+
+class Teacher:
+    """The route being written and the odometry its keyframes are placed by; fed in stamp order."""
+
+    def __init__(self, node: Node, writer: RouteWriter, config: PlannerConfig, route: str) -> None:
+        self.node, self.writer, self.config, self.route = node, writer, config, route
+        self.log, self.counters = node.log, node.counters
+        self.state_pub = node.output(keys.PLANNER_STATE)
+        self.odometry = OdometryHistory()  # each keyframe gets the pose at its image's stamp
+        window_ns = round(config.inputs.reorder_window_s * 1e9)
+        node.in_stamp_order(self.take, window_ns, config.inputs.max_waiting_frames)
+        self.pace = PaceReporter(node, upstream=keys.CAMERA_IMAGE, window_ns=window_ns)  # once subscribed
+        self.zero: Pose | None = None
+        self.last_saved: Pose | None = None
+        self.last_image_stamp = -1
+        self.size: tuple[int, int] | None = None
+
+    def publish_state(self, state: str, reason: str = "") -> None:
+        writer = self.writer
+        self.state_pub.put(messages.PlannerState(self.state_pub.next_seq(), self.node.now_ns(), "", state,
+                                                 self.route, reason, writer.count - 1, writer.count))
+
+    def take(self, event: Odometry[messages.WheelOdometry] | Frame[messages.Image]) -> None:
+        """One input, in stamp order."""
+        if isinstance(event, Odometry):
+            odom = event.item
+            if not self.odometry.append(odom.stamp_ns, (odom.x_m, odom.y_m, odom.yaw_rad)):
+                self.counters.add("odometry_out_of_order")
+            return
+        if event.skipped:
+            self.counters.add("frames_skipped")
+        else:
+            self.counters.add("frames_judged")
+            self.on_frame(event.item)
+        self.pace.update(handled_ns=event.stamp_ns)
+
+    def on_frame(self, image: messages.Image) -> None:
+        if image.stamp_ns <= self.last_image_stamp:
+            self.counters.add("image_out_of_order")
+            return
+        self.last_image_stamp = image.stamp_ns
+        at = self.odometry.pose_at(image.stamp_ns)
+        if at is None:
+            return
+        try:
+            frame = decode_frame(image)
+        except FrameError as exc:
+            self.counters.add("image_rejected")
+            self.log.warning("camera frame %d rejected: %s", image.seq, exc)
+            return
+        writer = self.writer
+        if self.size is None and says_anything(camera_settings(image)):
+            taught_with = camera_settings(image).applied_to(writer.config)
+            if taught_with != writer.config:  # the camera's crop and FOV go into the route
+                writer.set_config(taught_with)
+                self.log.info("camera settings stored with the route: crop top %.2f bottom %.2f, fov %.1f°",
+                              taught_with.image.crop_top, taught_with.image.crop_bottom, taught_with.image.fov_deg)
+        if self.size is not None and (image.width, image.height) != self.size:
+            self.counters.add("image_rejected")
+            self.log.warning("camera frame %dx%d differs from the route's %dx%d: rejected",
+                             image.width, image.height, *self.size)
+            return
+        pose = at.pose
+        if self.zero is None:
+            self.zero = pose
+        taught = zeroed(self.zero, pose)
+        teach = self.config.teach
+        if keyframe_due(self.last_saved, taught, teach.keyframe_distance_m, teach.keyframe_angle_deg):
+            writer.append(image.stamp_ns, taught, frame)
+            self.last_saved, self.size = taught, (image.width, image.height)
+            self.counters.add("keyframes")
+            self.node.info["keyframes"] = str(writer.count)
+            self.publish_state("teaching", "keyframe saved")
+
+
 def main(argv: list[str] | None = None) -> int:
     """Teach until stopped; exit 1 with a reason if the route cannot be created."""
     args = build_parser().parse_args(argv)
@@ -49,99 +139,26 @@ def main(argv: list[str] | None = None) -> int:
     except ConfigError as exc:
         print(f"retrace teach: {exc}", file=sys.stderr)
         return 2
-    runtime = ProcessRuntime("planner", args)
-    log = runtime.log
+    node = Node(SPEC, args)
     try:
-        writer = RouteWriter(args.route, config, created_ns=runtime.now_ns(), overwrite=args.overwrite)
+        writer = RouteWriter(args.route, config, created_ns=node.now_ns(), overwrite=args.overwrite)
     except (RouteError, OSError) as exc:
-        log.error("cannot create route: %s", exc)
-        runtime.close()
+        node.log.error("cannot create route: %s", exc)
+        node.close()
         return 1
-    state_pub = runtime.bus.publisher(keys.PLANNER_STATE, messages.PlannerState)
-    odometry = OdometryHistory()  # each keyframe gets the pose at its image's stamp
-    window_ns = round(config.inputs.reorder_window_s * 1e9)
-    order: InputOrder[messages.Image] = InputOrder(window_ns, config.inputs.max_waiting_frames)
-    inputs = Inputs(runtime.bus)
-    odom_in = inputs.add(keys.ODOM, messages.WheelOdometry, fifo(1000))
-    frame_in = inputs.add(keys.CAMERA_IMAGE, messages.Image, fifo(64))
-    pace = PaceReporter(runtime, upstream=keys.CAMERA_IMAGE, window_ns=window_ns)  # once subscribed
-
-    def publish_state(state: str, reason: str = "") -> None:
-        state_pub.put(messages.PlannerState(state_pub.next_seq(), runtime.now_ns(), "", state, str(args.route),
-                                            reason, writer.count - 1, writer.count))
-
-    runtime.state = "teaching"
-    publish_state("teaching", "waiting for odometry and images")
-    zero = last_saved = None
-    last_image_stamp = -1
-    size = None
-
-    def on_frame(image: messages.Image) -> None:
-        nonlocal zero, last_saved, last_image_stamp, size
-        if image.stamp_ns <= last_image_stamp:
-            runtime.counters.add("image_out_of_order")
-            return
-        last_image_stamp = image.stamp_ns
-        at = odometry.pose_at(image.stamp_ns)
-        if at is None:
-            return
-        try:
-            frame = decode_frame(image)
-        except FrameError as exc:
-            runtime.counters.add("image_rejected")
-            log.warning("camera frame %d rejected: %s", image.seq, exc)
-            return
-        if size is None and says_anything(camera_settings(image)):
-            taught_with = camera_settings(image).applied_to(writer.config)
-            if taught_with != writer.config:  # the camera's crop and FOV go into the route
-                writer.set_config(taught_with)
-                log.info("camera settings stored with the route: crop top %.2f bottom %.2f, fov %.1f°",
-                         taught_with.image.crop_top, taught_with.image.crop_bottom, taught_with.image.fov_deg)
-        if size is not None and (image.width, image.height) != size:
-            runtime.counters.add("image_rejected")
-            log.warning("camera frame %dx%d differs from the route's %dx%d: rejected",
-                        image.width, image.height, *size)
-            return
-        pose = at.pose
-        if zero is None:
-            zero = pose
-        taught = zeroed(zero, pose)
-        if keyframe_due(last_saved, taught, config.teach.keyframe_distance_m, config.teach.keyframe_angle_deg):
-            writer.append(image.stamp_ns, taught, frame)
-            last_saved, size = taught, (image.width, image.height)
-            runtime.counters.add("keyframes")
-            runtime.info["keyframes"] = str(writer.count)
-            publish_state("teaching", "keyframe saved")
-
+    teacher = Teacher(node, writer, config, str(args.route))
+    node.state = "teaching"
+    teacher.publish_state("teaching", "waiting for odometry and images")
     try:
-        while not runtime.stop_event.is_set():
-            inputs.wait(0.05)
-            for message in merged_by_stamp(odom_in.take_all(), frame_in.take_all()):
-                if isinstance(message, messages.WheelOdometry):
-                    events = order.odometry(message.stamp_ns, message)
-                else:
-                    runtime.counters.add("frames_received")
-                    events = order.frame(message.stamp_ns, message)
-                for event in events:
-                    if isinstance(event, Odometry):
-                        odom = event.item
-                        if not odometry.append(odom.stamp_ns, (odom.x_m, odom.y_m, odom.yaw_rad)):
-                            runtime.counters.add("odometry_out_of_order")
-                        continue
-                    if event.skipped:
-                        runtime.counters.add("frames_skipped")
-                    else:
-                        runtime.counters.add("frames_judged")
-                        on_frame(event.item)
-                    pace.update(handled_ns=event.stamp_ns)
+        node.run()
     except (RouteError, OSError) as exc:
-        log.error("teach stopped: %s", exc)
+        node.log.error("teach stopped: %s", exc)
         return 1
     finally:
         writer.close()
-        log.info("route %s: %d keyframes", args.route, writer.count)
+        node.log.info("route %s: %d keyframes", args.route, writer.count)
         try:
-            publish_state("idle", f"taught {writer.count} keyframes")
+            teacher.publish_state("idle", f"taught {writer.count} keyframes")
         finally:
-            runtime.close()
+            node.close()
     return 0
