@@ -19,6 +19,7 @@ import time
 
 from retrace import messages
 from retrace.bus import keys
+from retrace.bus.service_params import pack_params
 from retrace.bus.session import Bus
 from retrace.core.control.errors import TrackingReference, TrackingState
 from retrace.core.control.law import make_law
@@ -26,7 +27,6 @@ from retrace.core.control.limits import CommandLimits
 from retrace.core.control.smc import SmcMemory, SmcParams, smc_step
 from retrace.core.statistics import percentile
 from retrace.launch.supervisor import stop_processes
-from retrace.processes.controller.requests import pack_params
 
 
 def step_cost_us(kind: str, n: int = 4000) -> float:

@@ -44,7 +44,7 @@ def wait_recording(env: dict[str, str], timeout_s: float = 30.0) -> None:
     with Bus(env["RETRACE_ROBOT"]) as bus:
         end = time.monotonic() + timeout_s
         while time.monotonic() < end:
-            replies = bus.request(bus.keys.service_pattern("status", "recorder"), messages.ProcessStatus,
+            replies = bus.request(bus.keys.service_pattern("status", "record"), messages.ProcessStatus,
                                   timeout_s=0.5)
             if replies and replies[0].state == "recording":
                 return

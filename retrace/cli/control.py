@@ -14,9 +14,9 @@ import time
 
 from retrace import messages
 from retrace.bus.keys import parse_liveliness
+from retrace.bus.service_params import pack_params
 from retrace.bus.session import Bus
 from retrace.cli.client import add_client_arguments, open_client_bus
-from retrace.processes.controller.requests import pack_params
 from retrace.runtime.arguments import ArgumentParser, positive_float
 from retrace.runtime.help_text import plain
 

@@ -14,7 +14,7 @@ from pathlib import Path
 from retrace.camera.latency import MAX_LATENCY_MS
 from retrace.demo.pipeline import DemoError, DemoOptions
 from retrace.jackal.kinematics import MAX_SPEED_MPS
-from retrace.processes.scripted_teacher.process import route_plan
+from retrace.processes.teach_drive.node import route_plan
 from retrace.runtime import interrupts
 from retrace.runtime.arguments import (
     ArgumentParser,

@@ -17,7 +17,7 @@ from pathlib import Path
 from retrace.core.metrics.comparison import format_comparison
 from retrace.demo.sweep import COMPARE_B, cases_of, compare_cases, comparison_of, paper_cases, run_sweep, write_results
 from retrace.jackal.kinematics import MAX_SPEED_MPS
-from retrace.processes.scripted_teacher.process import route_plan
+from retrace.processes.teach_drive.node import route_plan
 from retrace.runtime import interrupts
 from retrace.runtime.arguments import ArgumentParser, float_up_to, non_negative_float, output_folder, output_path
 from retrace.runtime.help_text import plain

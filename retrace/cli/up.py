@@ -1,7 +1,10 @@
 """``retrace up FILE [--host NAME]``: start this host's processes of a launch file.
 
-Restarts (or reports) a process that dies, by its ``restart`` policy; Ctrl-C or SIGTERM stops
-them all. The robot/laptop split is two ``up`` calls, one on each machine, with one file.
+Before it starts anything it checks the whole file's graph (every host's processes, from their
+node specs): a process that reads a key no process writes, or writes one no process reads, is
+refused with the key named (``retrace graph --launch FILE`` shows the graph). Restarts (or
+reports) a process that dies, by its ``restart`` policy; Ctrl-C or SIGTERM stops them all. The
+robot/laptop split is two ``up`` calls, one on each machine, with one file.
 """
 
 from __future__ import annotations
@@ -16,6 +19,7 @@ from pathlib import Path
 import zenoh
 
 from retrace.bus.config import build_zenoh_config
+from retrace.launch.graph import GraphError, launch_graph, refusal
 from retrace.launch.launch_file import LaunchFileError, load_launch_file
 from retrace.launch.security import credentials_of, exposure, write_child_config
 from retrace.launch.supervisor import Supervisor, free_loopback_port
@@ -54,8 +58,15 @@ def main(argv: list[str] | None = None) -> int:
             if host is None:
                 raise LaunchFileError(f"{args.file}: say which host with --host ({', '.join(sorted(launch.hosts))})")
         specs = launch.for_host(host)
-    except LaunchFileError as exc:
+        graph = launch_graph(launch)  # every host's processes: a key one writes, another reads
+    except (LaunchFileError, GraphError) as exc:
         print(f"retrace up: {exc}", file=sys.stderr)
+        return 1
+    for warning in graph.warnings:
+        print(f"retrace up: {warning}", file=sys.stderr)
+    refused = refusal(launch, graph)
+    if refused:
+        print(f"retrace up: {refused}", file=sys.stderr)
         return 1
     if args.dry_run:
         for spec in specs:

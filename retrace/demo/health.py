@@ -62,7 +62,7 @@ class RunHealth:
             held += c.get("clock_jumps_held", 0)
             dropped += sum(v for k, v in c.items() if k.endswith("_dropped"))
             rejected += c.get("rejected", 0)
-            if status.kind == "simulator":
+            if status.kind == "sim":
                 rtf = info.get("real_time_factor")
                 fields["real_time_factor"] = float(rtf) if rtf else None
                 fields["command_lag_ms"] = _lag(info, "jackal_driver_lag_ms") or _lag(info, "cmd_vel_lag_ms")

@@ -123,7 +123,7 @@ class Phase:
         path = self.log_path(label)
         return "\n".join(path.read_text(errors="replace").splitlines()[-lines:]) if path.exists() else ""
 
-    def stop(self, first: tuple[str, ...] = (), grace_s: float = 5.0, last: tuple[str, ...] = ("recorder",),
+    def stop(self, first: tuple[str, ...] = (), grace_s: float = 5.0, last: tuple[str, ...] = ("record",),
              last_grace_s: float = 20.0) -> None:
         """SIGTERM the ``first`` children and give them ``grace_s`` together, then the others, then
         the ``last`` (the recorder, so that the recording has everything and is finished: it gets
@@ -196,26 +196,83 @@ def _wait(predicate: Callable[[], bool], timeout_s: float, phase: Phase, what: s
 
 
 #: The processes of the loop a demo's simulator waits for (their names), besides the command sources.
-LOOP_PARTICIPANTS = ("recorder", "camera", "planner")
+LOOP_PARTICIPANTS = ("record", "camera", "planner")
 
 
-def _common_sim(phase: Phase, opts: DemoOptions, seed: int, start: tuple[float, float, float],
-                recording: Path, command_sources: tuple[str, ...], extra_record: tuple[str, ...] = ()) -> None:
-    link = phase.run_dir / f"{phase.name}-jackal.pty"
+#: A phase's processes: (label, ``retrace`` command line); each runs with ``--sim-time``.
+Commands = list[tuple[str, tuple[str, ...]]]
+
+
+def _loop_commands(name: str, run_dir: Path, opts: DemoOptions, seed: int, start: tuple[float, float, float],
+                   recording: Path, command_sources: tuple[str, ...]) -> Commands:
+    """The recorder, the simulator, the driver (or the ROS 2 bridge) and the camera of a phase."""
+    link = run_dir / f"{name}-jackal.pty"
     ros2 = f"tcp/127.0.0.1:{_free_port()}"
     robot = ("--ros2", ros2, "--ros2-namespace", ROS2_NAMESPACE) if opts.link == "ros2" else ("--pty-link", str(link))
     # the driver answers the MCU's odometry; over ROS 2 the simulator itself sees the commands (cmd_vel)
     link_participants = ("ros2_bridge", "cmd_vel") if opts.link == "ros2" else ("jackal_driver",)
-    phase.start("recorder", "record", "-o", str(recording), *extra_record)
-    phase.start("sim", "sim", "--terrain", opts.terrain, "--seed", str(seed), "--rate", str(opts.rate),
-                *robot, "--start-pose", ",".join(f"{v:.6f}" for v in start),
-                "--lockstep", ",".join((*LOOP_PARTICIPANTS, *link_participants, *command_sources)))
-    if opts.link == "ros2":
-        phase.start("bridge", "ros2-bridge", "--ros2-connect", ros2, "--namespace", ROS2_NAMESPACE)
-    else:
-        phase.start("driver", "jackal-driver", "--port", str(link))
-    phase.start("camera", "camera", "--source", "sim", "--appearance-seed", str(seed),
-                "--rate-hz", str(opts.camera_rate_hz), "--latency-ms", str(opts.camera_latency_ms))
+    return [
+        ("record", ("record", "-o", str(recording))),
+        ("sim", ("sim", "--terrain", opts.terrain, "--seed", str(seed), "--rate", str(opts.rate), *robot,
+                 "--start-pose", ",".join(f"{v:.6f}" for v in start),
+                 "--lockstep", ",".join((*LOOP_PARTICIPANTS, *link_participants, *command_sources)))),
+        ("bridge", ("ros2-bridge", "--ros2-connect", ros2, "--namespace", ROS2_NAMESPACE)) if opts.link == "ros2"
+        else ("driver", ("jackal-driver", "--port", str(link))),
+        ("camera", ("camera", "--source", "sim", "--appearance-seed", str(seed), "--rate-hz", str(opts.camera_rate_hz),
+                    "--latency-ms", str(opts.camera_latency_ms))),
+    ]
+
+
+def teach_commands(opts: DemoOptions, route_dir: Path) -> Commands:
+    """The teach phase's processes, in the order they start."""
+    plan = plan_from_name(opts.route)
+    return [*_loop_commands("teach", opts.run_dir, opts, opts.seed, (plan.start_x_m, plan.start_y_m,
+                                                                     plan.start_yaw_rad),
+                            opts.run_dir / "teach.mcap", ("teach_drive",)),
+            ("planner", ("teach", str(route_dir), *opts.teach_args)),
+            ("teach_drive", ("teach-drive", "--route", opts.route, "--speed-mps", str(opts.teach_speed_mps)))]
+
+
+def repeat_commands(opts: DemoOptions, route_dir: Path, name: str = "repeat") -> Commands:
+    """The repeat phase's processes, in the order they start."""
+    plan = plan_from_name(opts.route)
+    yaw = plan.start_yaw_rad + math.radians(opts.start_offset_deg)
+    start = (plan.start_x_m - math.sin(plan.start_yaw_rad) * opts.start_offset_m,
+             plan.start_y_m + math.cos(plan.start_yaw_rad) * opts.start_offset_m, yaw)
+    commands = [*_loop_commands(name, opts.run_dir, opts, opts.seed + 1000, start, opts.run_dir / f"{name}.mcap",
+                                ("control_selector", "smc", "baseline")),
+                ("selector", ("control-selector", "--initial", opts.controller))]
+    # Dall'Osto's goal publisher places the baseline's goal L = 0.39 m ahead of the robot's
+    # localised position (Jackal launch); retrace's reference already leads by up to the
+    # planner's 0.15 m look-ahead, so the baseline adds the rest.
+    for law in ("smc", "baseline"):
+        gains = ("--gain", f"lookahead_m={BASELINE_EXTRA_LOOKAHEAD_M}") if law == "baseline" else ()
+        commands.append((f"controller-{law}", ("controller", "--law", law, "--name", law,
+                                               "--max-speed-mps", str(opts.speed_mps), *gains)))
+    # The demo starts the repeat where the teach run started, and the built-in route passes
+    # the start again at its end: start at keyframe 0 rather than globally (ambiguous there).
+    commands.append(("planner", ("repeat", str(route_dir), "--speed", str(opts.speed_mps),
+                                 "--set", "global_localisation=false", *opts.planner_args)))
+    return commands
+
+
+def phase_commands(phase: str, opts: DemoOptions, run_dir: Path) -> list[tuple[str, tuple[str, ...]]]:
+    """A phase's command lines as they run (with ``--sim-time``), for ``retrace graph --demo``."""
+    opts = dataclasses.replace(opts, run_dir=run_dir)
+    commands = teach_commands(opts, run_dir / "route") if phase == "teach" else repeat_commands(opts, run_dir / "route")
+    return [(label, (*argv, "--sim-time")) for label, argv in commands]
+
+
+def check_graph(commands: Commands) -> None:
+    """Refuse a phase whose graph does not hold (a key read that nothing writes), as `retrace up` would."""
+    from retrace.launch.graph import Graph
+    from retrace.processes import node_specs
+
+    graph = Graph.of_commands(((label, "localhost", (*argv, "--sim-time")) for label, argv in commands), node_specs(),
+                              named_by_label=False)
+    problems = graph.problems()
+    if problems:
+        raise DemoError(f"the demo's processes do not fit together: {problems[0]}")
 
 
 def collect_health(bus: Bus, active_controller: str = "") -> RunHealth:
@@ -245,6 +302,8 @@ BASELINE_EXTRA_LOOKAHEAD_M = 0.24
 def teach(opts: DemoOptions, route_dir: Path, progress: ProgressFn) -> PhaseResult:
     """Run the teach phase into ``route_dir``; returns its recording (teach.mcap) and health."""
     plan = plan_from_name(opts.route)
+    commands = teach_commands(opts, route_dir)
+    check_graph(commands)
     robot = f"demo{os.getpid()}t"
     env = _environment(opts.run_dir, robot)
     recording = opts.run_dir / "teach.mcap"
@@ -252,18 +311,15 @@ def teach(opts: DemoOptions, route_dir: Path, progress: ProgressFn) -> PhaseResu
     bus = Bus(robot, BusConfig(rendezvous=env["RETRACE_RENDEZVOUS"]))
     try:
         watcher = Watcher(bus)
-        _common_sim(phase, opts, opts.seed, (plan.start_x_m, plan.start_y_m, plan.start_yaw_rad), recording,
-                    ("teach-drive",))
-        phase.start("planner", "teach", str(route_dir), *opts.teach_args)
-        drive = phase.start("teach-drive", "teach-drive", "--route", opts.route,
-                            "--speed-mps", str(opts.teach_speed_mps))
+        started = {label: phase.start(label, *argv) for label, argv in commands}
+        drive = started["teach_drive"]
         budget_s = opts.timeout_factor * plan.length_m / opts.teach_speed_mps / max(opts.rate, 0.5) + 120
         if not _supervise(phase, "teach", lambda: drive.poll() is not None, budget_s, progress,
                           lambda: watcher.state and f"teach: {watcher.state.keyframe_count} keyframes",
-                          may_exit=("teach-drive",)):
+                          may_exit=("teach_drive",)):
             raise DemoError(f"teach drive did not finish within {budget_s:.0f} s")
         if drive.returncode != 0:
-            raise phase.exited_early("teach", "teach-drive")
+            raise phase.exited_early("teach", "teach_drive")
         health = collect_health(bus)
         count = watcher.state.keyframe_count if watcher.state else 0
         progress(f"teach: done, {count} keyframes")
@@ -280,30 +336,18 @@ def repeat(opts: DemoOptions, route_dir: Path, progress: ProgressFn, name: str =
     and the run's health. ``on_start(env)`` is called once its processes are started, with the
     environment that reaches its namespace (to watch or disturb the run from outside)."""
     plan = plan_from_name(opts.route)
+    commands = repeat_commands(opts, route_dir, name)
+    check_graph(commands)
     robot = f"demo{os.getpid()}r"
     env = _environment(opts.run_dir, robot)
     recording = opts.run_dir / f"{name}.mcap"
     phase = Phase(name, opts.run_dir, env)
-    yaw = plan.start_yaw_rad + math.radians(opts.start_offset_deg)
-    start = (plan.start_x_m - math.sin(plan.start_yaw_rad) * opts.start_offset_m,
-             plan.start_y_m + math.cos(plan.start_yaw_rad) * opts.start_offset_m, yaw)
     bus = Bus(robot, BusConfig(rendezvous=env["RETRACE_RENDEZVOUS"]))
     finished = False
     try:
         watcher = Watcher(bus)
-        _common_sim(phase, opts, opts.seed + 1000, start, recording, ("control_selector", "smc", "baseline"))
-        phase.start("selector", "control-selector", "--initial", opts.controller)
-        # Dall'Osto's goal publisher places the baseline's goal L = 0.39 m ahead of the robot's
-        # localised position (Jackal launch); retrace's reference already leads by up to the
-        # planner's 0.15 m look-ahead, so the baseline adds the rest.
-        for law in ("smc", "baseline"):
-            gains = ("--gain", f"lookahead_m={BASELINE_EXTRA_LOOKAHEAD_M}") if law == "baseline" else ()
-            phase.start(f"controller-{law}", "controller", "--law", law, "--name", law,
-                        "--max-speed-mps", str(opts.speed_mps), *gains)
-        # The demo starts the repeat where the teach run started, and the built-in route passes
-        # the start again at its end: start at keyframe 0 rather than globally (ambiguous there).
-        phase.start("planner", "repeat", str(route_dir), "--speed", str(opts.speed_mps),
-                    "--set", "global_localisation=false", *opts.planner_args)
+        for label, argv in commands:
+            phase.start(label, *argv)
         if on_start is not None:
             on_start(env)
         budget_s = opts.timeout_factor * plan.length_m / opts.speed_mps / max(opts.rate, 0.5) + 120

@@ -2,6 +2,7 @@
 
 ```toml
 robot = "jackal"                       # namespace of every process
+from_outside = ["planner/reference"]   # keys written by processes started by hand (optional)
 
 [hosts.robot]                          # the Jackal: listens for the laptop
 listen = ["tcp/0.0.0.0:7447"]
@@ -64,6 +65,9 @@ class LaunchFile:
     robot: str
     hosts: dict[str, HostSpec]
     processes: tuple[ProcessSpec, ...]
+    #: Keys (expressions) that processes this file does not start write: started by hand (`retrace
+    #: repeat`), or elsewhere. The launch check of `retrace up` does not look for their writers here.
+    from_outside: tuple[str, ...] = ()
 
     def for_host(self, host: str) -> list[ProcessSpec]:
         """The processes assigned to ``host`` (an unknown host is an error)."""
@@ -98,6 +102,13 @@ def parse_launch(data: dict[str, Any], path: Path) -> LaunchFile:
         check_chunk(robot)
     except (ValueError, TypeError):
         raise fail(f"robot {robot!r} is not a valid namespace") from None
+    unknown = set(data) - {"robot", "hosts", "process", "from_outside"}
+    if unknown:
+        raise fail(f"unknown top-level keys {sorted(unknown)} (robot, from_outside, [hosts.NAME], [[process]])")
+    from_outside = data.get("from_outside", [])
+    if not isinstance(from_outside, list) or not all(isinstance(k, str) and _is_key_expression(k)
+                                                     for k in from_outside):
+        raise fail("from_outside must be a list of key expressions, e.g. [\"planner/reference\"]")
     hosts: dict[str, HostSpec] = {}
     if not isinstance(data.get("hosts") or {}, dict):
         raise fail("hosts must be a table ([hosts.NAME] sections)")
@@ -159,4 +170,14 @@ def parse_launch(data: dict[str, Any], path: Path) -> LaunchFile:
             name, host, command, restart, max_restarts,
             tuple((str(k), str(v)) for k, v in env.items()),
         ))
-    return LaunchFile(path, robot, hosts, tuple(processes))
+    return LaunchFile(path, robot, hosts, tuple(processes), tuple(from_outside))
+
+
+def _is_key_expression(text: str) -> bool:
+    import zenoh  # here: reading a launch file for --dry-run needs no bus
+
+    try:
+        zenoh.KeyExpr(text)
+    except zenoh.ZError:
+        return False
+    return True

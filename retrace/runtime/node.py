@@ -75,6 +75,7 @@ class InputSpec:
     when: When | None = None
     default: tuple[str, ...] = ()  # the keys of an empty list option
     queue_name: str = ""  # what its counters are called (``<queue_name>_dropped``; default from the key)
+    by_runtime: bool = False  # every node's (sim/clock): the runtime's, not the node's own
 
 
 @dataclasses.dataclass(frozen=True)
@@ -91,6 +92,16 @@ class OutputSpec:
     tools: bool = False
     when: When | None = None
     default: tuple[str, ...] = ()
+    by_runtime: bool = False  # every node's (log lines, pace reports): the runtime's, not the node's own
+
+
+@dataclasses.dataclass(frozen=True)
+class ServiceSpec:
+    """A request/reply service a node answers (a ServiceReply), on ``key`` under the namespace."""
+
+    key: str
+    about: str
+    asked_by: str
 
 
 @dataclasses.dataclass(frozen=True)
@@ -102,7 +113,7 @@ class NodeSpec:
     parser: Callable[[], argparse.ArgumentParser]
     inputs: tuple[InputSpec, ...] = ()
     outputs: tuple[OutputSpec, ...] = ()
-    services: tuple[str, ...] = ()  # relative to @srv/, e.g. "controller/{name}/<instance>/gains"
+    services: tuple[ServiceSpec, ...] = ()
     #: The ``retrace`` command (default: the name with ``-`` for ``_``); a kind that has two
     #: commands (the planner: teach, repeat) says which.
     command: str = ""
@@ -114,16 +125,18 @@ class NodeSpec:
         object.__setattr__(self, "command", self.command or self.name.replace("_", "-"))
         object.__setattr__(self, "kind", self.kind or self.name)
         runtime_outputs = [OutputSpec("@log/{kind}/{name}", messages.LogRecord, "per log line",
-                                      "the process's log lines", tools=True)]
+                                      "the process's log lines", tools=True, by_runtime=True)]
         if self.paced:
             runtime_outputs.append(OutputSpec("sim/pace/{name}", messages.Pace, "on change, 2 Hz",
-                                              "where it stands, for a lockstep simulator", when=SIM_TIME))
-        runtime_inputs = [InputSpec("sim/clock", messages.Clock, "simulation time", when=SIM_TIME)]
+                                              "where it stands, for a lockstep simulator", when=SIM_TIME,
+                                              by_runtime=True))
+        runtime_inputs = [InputSpec("sim/clock", messages.Clock, "simulation time", when=SIM_TIME, by_runtime=True)]
         object.__setattr__(self, "outputs", (*self.outputs, *runtime_outputs))
         object.__setattr__(self, "inputs", (*self.inputs, *runtime_inputs))
-        keys = [p.key for p in (*self.inputs, *self.outputs)]
-        if len(set(keys)) != len(keys):
-            raise ValueError(f"node {self.name}: a key is declared twice")
+        for ports in (self.inputs, self.outputs):
+            keys = [p.key for p in ports]
+            if len(set(keys)) != len(keys):
+                raise ValueError(f"node {self.name}: a key is declared twice")
 
     def input(self, key: str) -> InputSpec:
         """The declared input on ``key`` (its template, as written in the spec)."""
@@ -143,11 +156,19 @@ class NodeSpec:
     def resolve(self, args: argparse.Namespace, name: str | None = None) -> ResolvedNode:
         """The concrete ports of an instance started with ``args`` (and named ``name``)."""
         instance = name or getattr(args, "name", None) or self.name
-        return ResolvedNode(self, instance,
-                            tuple((p, k) for p in self.inputs if _exists(p.when, args)
-                                  for k in expand(p.key, args, instance, self.kind, p.default)),
-                            tuple((p, k) for p in self.outputs if _exists(p.when, args)
-                                  for k in expand(p.key, args, instance, self.kind, p.default)))
+        given: set[str] = set()  # keys an option on the command line gave (not a default)
+
+        def keys(port: InputSpec | OutputSpec) -> list[str]:
+            out = expand(port.key, args, instance, self.kind)
+            if not out:
+                return list(port.default)
+            if any(f not in ("name", "kind") for f in _FIELD.findall(port.key)):
+                given.update(out)
+            return out
+
+        inputs = tuple((p, k) for p in self.inputs if _exists(p.when, args) for k in keys(p))
+        outputs = tuple((p, k) for p in self.outputs if _exists(p.when, args) for k in keys(p))
+        return ResolvedNode(self, instance, inputs, outputs, frozenset(given))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -158,6 +179,8 @@ class ResolvedNode:
     name: str
     inputs: tuple[tuple[InputSpec, str], ...]
     outputs: tuple[tuple[OutputSpec, str], ...]
+    #: Keys of an option given on the command line (``record odom camera/image``), not its default.
+    given: frozenset[str] = frozenset()
 
 
 def _exists(when: When | None, args: argparse.Namespace) -> bool:
@@ -183,6 +206,14 @@ def expand(template: str, args: argparse.Namespace | None, name: str, kind: str,
     for field in fields:
         keys = [k.replace("{" + field + "}", v, 1) for k in keys for v in values[field]]
     return keys
+
+
+def pattern(template: str, default: Iterable[str] = ()) -> list[str]:
+    """The key expressions a template may stand for in any instance (``cmd_vel/{name}`` →
+    ``cmd_vel/*``; an option's keys: its default, or ``**``)."""
+    if any(f not in ("name", "kind") for f in _FIELD.findall(template)):
+        return list(default) or ["**"]
+    return [_FIELD.sub("*", template)]
 
 
 def shown(template: str) -> str:
@@ -212,6 +243,8 @@ class Node(ProcessRuntime):
 
     # ------------------------------------------------------------------ ports
     def _key(self, port: InputSpec | OutputSpec) -> str:
+        if not _exists(port.when, self.args):
+            raise ValueError(f"{port.key} exists only {port.when.text if port.when else ''}")
         keys = expand(port.key, self.args, self.name, self.kind, port.default)
         if len(keys) != 1:
             raise ValueError(f"{port.key} stands for {len(keys)} keys here: use keys_of()")

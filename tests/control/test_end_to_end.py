@@ -15,9 +15,9 @@ import pytest
 
 from retrace import messages
 from retrace.bus import keys
+from retrace.bus.service_params import pack_params
 from retrace.jackal.emulator import McuEmulator
 from retrace.jackal.wheel_model import FirstOrderWheels
-from retrace.processes.controller.requests import pack_params
 from tests.conftest import wait_for
 
 pytestmark = pytest.mark.slow

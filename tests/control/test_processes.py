@@ -16,7 +16,7 @@ import pytest
 
 from retrace import messages
 from retrace.bus import keys
-from retrace.processes.controller.requests import pack_params
+from retrace.bus.service_params import pack_params
 from tests.conftest import ROOT, wait_for
 from tests.control.rig import LoopRig, max_steps
 

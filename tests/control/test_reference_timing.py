@@ -10,7 +10,7 @@ from retrace import messages
 from retrace.core.control.errors import TrackingReference, TrackingState
 from retrace.core.control.law import SmcLaw
 from retrace.core.control.limits import CommandLimits
-from retrace.processes.controller.process import reference_at_odometry
+from retrace.processes.controller.node import reference_at_odometry
 
 
 def _unicycle(ref: TrackingReference, dt_s: float, steps: int = 20000) -> tuple[float, float, float]:

@@ -53,7 +53,7 @@ def test_replay_into_planner_recomputes_the_recorded_outputs(processes, bus, bus
     out = tmp_path / "repeat.mcap"
     recorder = processes.start("record", "odom", "camera/image", "planner/**", "-o", str(out))
     planner = processes.start("repeat", str(route), "--name", "live")
-    assert wait_for(lambda: process_state(bus, "recorder") == "recording", 20), processes.log_of(recorder)
+    assert wait_for(lambda: process_state(bus, "record") == "recording", 20), processes.log_of(recorder)
     assert wait_for(lambda: process_state(bus, "planner") not in (None, "starting"), 30), processes.log_of(planner)
     with cpu_hogs(2):  # every 4th frame is late (stamped 0.3 s before it is sent): taken late, recorded so
         subprocess.run([sys.executable, FEED, "--seconds", "3", "--late-every", "4"], env={**os.environ, **bus_env},
@@ -104,7 +104,7 @@ def test_a_recording_whose_route_moved_or_changed_is_refused_with_a_reason(proce
     out = tmp_path / "repeat.mcap"
     recorder = processes.start("record", "odom", "camera/image", "planner/**", "-o", str(out))
     planner = processes.start("repeat", str(route), "--name", "live")
-    assert wait_for(lambda: process_state(bus, "recorder") == "recording", 20), processes.log_of(recorder)
+    assert wait_for(lambda: process_state(bus, "record") == "recording", 20), processes.log_of(recorder)
     assert wait_for(lambda: process_state(bus, "planner") not in (None, "starting"), 30), processes.log_of(planner)
     time.sleep(2.5)  # a planner/setup message is recorded
     for proc, sig in ((planner, signal.SIGTERM), (recorder, signal.SIGINT)):

@@ -23,7 +23,7 @@ def record_run(processes, bus: Bus, bus_env: dict[str, str], tmp_path: Path, sec
     out = tmp_path / "run.mcap"
     recorder = processes.start("record", "-o", str(out))
     pong = processes.start("pong")
-    assert wait_for(lambda: process_state(bus, "recorder") == "recording", 20), processes.log_of(recorder)
+    assert wait_for(lambda: process_state(bus, "record") == "recording", 20), processes.log_of(recorder)
     assert wait_for(lambda: process_state(bus, "pong") == "serving", 20), processes.log_of(pong)
     published = run_traffic(bus_env, tmp_path / "traffic.jsonl", "--seconds", str(seconds), "--ping-hz", "10")
     pongs = len(published) and wait_for(lambda: False, 0.3)  # let the last pongs reach the recorder
@@ -88,7 +88,7 @@ def test_sigkill_then_recover_loses_at_most_one_second(processes, bus, bus_env, 
 
     out = tmp_path / "killed.mcap"
     recorder = processes.start("record", "-o", str(out), "--flush-interval", "0.5")
-    assert wait_for(lambda: process_state(bus, "recorder") == "recording", 20), processes.log_of(recorder)
+    assert wait_for(lambda: process_state(bus, "record") == "recording", 20), processes.log_of(recorder)
     log = tmp_path / "traffic.jsonl"
     traffic = start_traffic(bus_env, log, "--seconds", "4")
     try:
@@ -138,7 +138,7 @@ def test_disk_full_stops_with_a_clear_error_and_keeps_the_file(bus, bus_env, tmp
                                     env={**os.environ, **bus_env}, stdout=handle, stderr=subprocess.STDOUT,
                                     cwd=ROOT, preexec_fn=limited)
     try:
-        assert wait_for(lambda: process_state(bus, "recorder") == "recording", 20), log.read_text()
+        assert wait_for(lambda: process_state(bus, "record") == "recording", 20), log.read_text()
         run_traffic(bus_env, tmp_path / "traffic.jsonl", "--seconds", "2")
         rc = recorder.wait(20)
     finally:

@@ -77,7 +77,7 @@ def test_pause_step_resume_over_the_control_service(processes, bus, bus_env, tmp
     w.close()
     collector = Collector(bus, bus.keys.all_data)
     replay = processes.start("replay", str(path), "--start-paused")
-    assert wait_for(lambda: process_state(bus, "replayer") == "playing", 20), processes.log_of(replay)
+    assert wait_for(lambda: process_state(bus, "replay") == "playing", 20), processes.log_of(replay)
 
     def control(*args: str) -> str:
         out = subprocess.run([sys.executable, "-m", "retrace", "replay-control", *args], cwd=ROOT,

@@ -77,7 +77,7 @@ def test_simulated_ros2_jackal(processes, bus) -> None:
         drive(0.5, 0.5, attach=False)  # without rmw_zenoh's attachment: dropped
         sim_wait(0.3)
         assert abs(truth[-1].x_m - x1) < 0.005
-        status = bus.request(bus.keys.service_pattern("status", "simulator"), messages.ProcessStatus)[0].counters
+        status = bus.request(bus.keys.service_pattern("status", "sim"), messages.ProcessStatus)[0].counters
         assert status["ros2_commands_ignored"] >= 20 and status["ros2_no_attachment"] >= 10
         assert status["ros2_commands"] >= 50
     finally:

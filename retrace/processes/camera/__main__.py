@@ -1,5 +1,5 @@
 """``python -m retrace.processes.camera``: the camera process."""
 
-from retrace.processes.camera.process import main
+from retrace.processes.camera.node import main
 
 raise SystemExit(main())

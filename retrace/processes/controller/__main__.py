@@ -1,5 +1,5 @@
 """``python -m retrace.processes.controller``: one control law as a process."""
 
-from retrace.processes.controller.process import main
+from retrace.processes.controller.node import main
 
 raise SystemExit(main())

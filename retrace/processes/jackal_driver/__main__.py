@@ -1,5 +1,5 @@
 """``python -m retrace.processes.jackal_driver``: the Jackal base driver."""
 
-from retrace.processes.jackal_driver.process import main
+from retrace.processes.jackal_driver.node import main
 
 raise SystemExit(main())

@@ -1,5 +1,5 @@
 """``python -m retrace.processes.pong``: the diagnostic echo process."""
 
-from retrace.processes.pong.process import main
+from retrace.processes.pong.node import main
 
 raise SystemExit(main())

@@ -1,5 +1,5 @@
 """``python -m retrace.processes.ros2_bridge``: the ROS 2 bridge."""
 
-from retrace.processes.ros2_bridge.process import main
+from retrace.processes.ros2_bridge.node import main
 
 raise SystemExit(main())

@@ -41,10 +41,10 @@ from retrace.ros2 import convert, liveliness, names, types
 from retrace.ros2.attachment import Attachment
 from retrace.runtime.arguments import ArgumentParser
 from retrace.runtime.help_text import plain
+from retrace.runtime.node import InputSpec, Node, NodeSpec, OutputSpec, option
 from retrace.runtime.pace import PaceReporter
-from retrace.runtime.process import ProcessRuntime, add_process_arguments
+from retrace.runtime.process import add_process_arguments
 
-KIND = "ros2_bridge"
 CHECK_PERIOD_S = 0.005
 #: The watchdog trips this much early, so that the zero reaches the robot (one more hop than the
 #: driver's serial port: the robot's router) within --watchdog-s.
@@ -105,14 +105,28 @@ def build_parser() -> argparse.ArgumentParser:
     safety.add_argument("--max-age-s", type=float, default=None,
                         help="refuse commands stamped further than this from this clock (default: --watchdog-s)")
     safety.add_argument("--rate-hz", type=float, default=50.0, help="rate of the explicit zeros (default 50 Hz)")
-    add_process_arguments(parser, default_name=KIND)
+    add_process_arguments(parser, default_name="ros2_bridge")
     return parser
+
+
+SPEC = NodeSpec(
+    name="ros2_bridge", parser=build_parser, paced=True,
+    about="drives a ROS 2 robot over Zenoh with no ROS here: commands out, odometry, camera and status back",
+    inputs=(InputSpec(keys.CMD_VEL, messages.VelocityCommand, "commands for the robot's ROS 2 cmd_vel"),),
+    outputs=(
+        OutputSpec(keys.ODOM, messages.WheelOdometry, "per ROS 2 odometry message", "the robot's odometry",
+                   when=option("odom_topic")),
+        OutputSpec(keys.CAMERA_IMAGE, messages.Image, "per ROS 2 image, at most --image-rate-hz",
+                   "the robot's camera", when=option("image_topic")),
+        OutputSpec(keys.STATUS, messages.RobotStatus, "on change, 1 Hz", "e-stop, battery, link", tools=True),
+    ),
+)
 
 
 class Bridge:
     """retrace commands out on the main loop and the command callback; ROS 2 samples in on Zenoh threads."""
 
-    def __init__(self, runtime: ProcessRuntime, node: Ros2Node, args: argparse.Namespace) -> None:
+    def __init__(self, runtime: Node, node: Ros2Node, args: argparse.Namespace) -> None:
         self.runtime, self.node, self.args = runtime, node, args
         self.log, self.counters, self.warn = runtime.log, runtime.counters, runtime.limited_log.warning
         self.sim_time = bool(args.sim_time)
@@ -126,9 +140,9 @@ class Bridge:
         self._last_zero_s = -math.inf
         self.cmd_pub = node.publisher(args.cmd_vel_topic, types.TWIST if args.unstamped else types.TWIST_STAMPED,
                                       express=True) if args.cmd_vel_topic else None
-        self.odom_pub = runtime.bus.publisher(keys.ODOM, messages.WheelOdometry)
-        self.status_pub = runtime.bus.publisher(keys.STATUS, messages.RobotStatus)
-        self.image_pub = runtime.bus.publisher(keys.CAMERA_IMAGE, messages.Image)
+        self.odom_pub = runtime.output(keys.ODOM) if args.odom_topic else None
+        self.status_pub = runtime.output(keys.STATUS)
+        self.image_pub = runtime.output(keys.CAMERA_IMAGE) if args.image_topic else None
         self.odometry = convert.OdometryFromRos()
         self._odometry_at_s = -math.inf
         self._last_image_ns: int | None = None
@@ -145,7 +159,7 @@ class Bridge:
             node.subscribe(args.estop_topic, types.BOOL, self.on_estop, SENSOR_QOS)
         if args.battery_topic:
             node.subscribe(args.battery_topic, types.BATTERY_STATE, self.on_battery, SENSOR_QOS)
-        runtime.bus.subscribe(keys.CMD_VEL, messages.VelocityCommand, self.on_command)
+        runtime.subscribe(keys.CMD_VEL, self.on_command)
         runtime.info.update(profile=node.profile, namespace=node.namespace,
                             cmd_vel=self.cmd_pub.key if self.cmd_pub else "off")
         for name in SHOWN_COUNTERS:
@@ -214,6 +228,7 @@ class Bridge:
     def on_odometry(self, message: Any, _attached: Attachment | None) -> None:
         if self.runtime.stop_event.is_set():  # shutting down: the retrace side may be closed
             return
+        assert self.odom_pub is not None  # subscribed only with an odometry topic
         odom = self.odometry.convert(message, self.odom_pub.next_seq())
         self.odom_pub.put(odom)
         self._odometry_at_s = time.monotonic()
@@ -228,6 +243,7 @@ class Bridge:
             self.counters.add("images_skipped")
             return
         convert_one = convert.compressed_image_from_ros if self.args.compressed else convert.image_from_ros
+        assert self.image_pub is not None  # subscribed only with an image topic
         image = convert_one(message, self.image_pub.next_seq())
         try:
             self.image_pub.put(image)
@@ -257,7 +273,7 @@ class Bridge:
                                                  *fields))
 
 
-def _open_session(runtime: ProcessRuntime, config: zenoh.Config, connect: tuple[str, ...]) -> zenoh.Session | None:
+def _open_session(runtime: Node, config: zenoh.Config, connect: tuple[str, ...]) -> zenoh.Session | None:
     """The ROS 2 session; retried every second until the robot's router answers (None: stopped)."""
     said = False
     while not runtime.stop_event.is_set():
@@ -293,7 +309,7 @@ def main(argv: list[str] | None = None) -> int:
         config = ros2_config(args.ros2_mode, connect, config_file=args.ros2_zenoh_config)
     except zenoh.ZError as exc:
         parser.error(f"the ROS 2 session's Zenoh config: {str(exc).split(' at ')[0]}")
-    runtime = ProcessRuntime(KIND, args)
+    runtime = Node(SPEC, args)
     session = None
     node = None
     try:

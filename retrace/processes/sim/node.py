@@ -46,7 +46,8 @@ from retrace.bus import keys
 from retrace.jackal.kinematics import WHEEL_RADIUS_M, wheel_speeds_from_twist
 from retrace.runtime.arguments import ArgumentParser, non_negative_float, positive_float
 from retrace.runtime.help_text import plain
-from retrace.runtime.process import ProcessRuntime, add_process_arguments
+from retrace.runtime.node import InputSpec, Node, NodeSpec, OutputSpec, option
+from retrace.runtime.process import add_process_arguments
 from retrace.sim.pacing import SIMULATOR, LagMeter, Lockstep
 from retrace.sim.robot import STEP_S, SimulatedRobot
 from retrace.sim.schedule import CLOCK_EVERY_STEPS, GROUND_TRUTH_EVERY_STEPS, ODOM_EVERY_STEPS, SIM_EPOCH_NS, STEP_NS
@@ -123,6 +124,24 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+SPEC = NodeSpec(
+    name="sim", parser=build_parser,
+    about="the simulated Jackal: the robot and its slip, the emulated MCU on a pty, sim time, ground truth",
+    inputs=(
+        InputSpec(keys.SIM_PACE + "/*", messages.Pace, "where each lockstep participant stands", optional=True),
+        InputSpec(keys.CMD_VEL, messages.VelocityCommand, "commands taken directly (no MCU, no driver)",
+                  when=option("direct")),
+    ),
+    outputs=(
+        OutputSpec(keys.SIM_CLOCK, messages.Clock, "every 20 ms of sim time and at each hold", "simulation time"),
+        OutputSpec(keys.SIM_GROUND_TRUTH, messages.GroundTruth, "every 20 ms of sim time (50 Hz)",
+                   "the robot's true pose and velocity"),
+        OutputSpec(keys.ODOM, messages.WheelOdometry, "50 Hz of sim time", "wheel odometry, with no driver",
+                   when=option("direct")),
+    ),
+)
+
+
 def _start_pose(world_route: tuple[tuple[float, float], ...]) -> tuple[float, float, float]:
     if len(world_route) >= 2:
         (x0, y0), (x1, y1) = world_route[0], world_route[1]
@@ -162,7 +181,7 @@ class DirectCommands:
             self.wheels.set_targets(*wheel_speeds_from_twist(latest[1], latest[2]))
 
 
-def _make_emulator(wheels: SimulatedWheels, link: str | None, runtime: ProcessRuntime,
+def _make_emulator(wheels: SimulatedWheels, link: str | None, runtime: Node,
                    imu_rate_hz: float = 0.0) -> Any:
     """The MCU emulator on a fresh pty (None if the emulator module is not installed)."""
     try:
@@ -192,7 +211,7 @@ def main(argv: list[str] | None = None) -> int:
         raise SystemExit(f"retrace sim: {exc}") from None
     terrain_map = world.terrain if args.terrain is None else TerrainMap(args.terrain, world.terrain.patches)
     start = args.start_pose or _start_pose(world.route)
-    runtime = ProcessRuntime("simulator", args)
+    runtime = Node(SPEC, args)
     robot = SimulatedRobot(terrain_map, args.seed, start_pose=start, odom_scale=args.odom_scale,
                            gyro_heading=args.gyro_heading)
     wheels = SimulatedWheels(robot)
@@ -208,7 +227,7 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
-def _ros2_robot(wheels: SimulatedWheels, runtime: ProcessRuntime, args: argparse.Namespace,
+def _ros2_robot(wheels: SimulatedWheels, runtime: Node, args: argparse.Namespace,
                 on_command: Callable[[int], None]) -> Any:
     from retrace.sim.ros2_robot import Ros2Robot
 
@@ -223,13 +242,12 @@ class SimLoop:
     """The fixed-step loop: physics, the emulated MCU, clock and ground truth, paced by the wall
     clock (``--rate``) and, with ``--lockstep``, by the pipeline."""
 
-    def __init__(self, runtime: ProcessRuntime, robot: SimulatedRobot, wheels: SimulatedWheels,
+    def __init__(self, runtime: Node, robot: SimulatedRobot, wheels: SimulatedWheels,
                  args: argparse.Namespace) -> None:
         self.runtime, self.robot, self.wheels, self.rate = runtime, robot, wheels, args.rate
         self._now_ns = SIM_EPOCH_NS  # the step being taken (pace callbacks read it)
-        bus = runtime.bus
-        self.clock_pub = bus.publisher(keys.SIM_CLOCK, messages.Clock)
-        self.truth_pub = bus.publisher(keys.SIM_GROUND_TRUTH, messages.GroundTruth)
+        self.clock_pub = runtime.output(keys.SIM_CLOCK)
+        self.truth_pub = runtime.output(keys.SIM_GROUND_TRUTH)
         self.lockstep = Lockstep(args.lockstep, args.lockstep_timeout_s) if args.lockstep else None
         self.start_timeout_s = args.lockstep_start_timeout_s
         self.lags = LagMeter()
@@ -238,11 +256,10 @@ class SimLoop:
         os.set_blocking(self._wake_w, False)
         self.ros2 = _ros2_robot(wheels, runtime, args, self._on_direct_command) if args.ros2 else None
         self.direct = self.ros2 or (DirectCommands(wheels, self._on_direct_command) if args.direct else None)
-        self.odom_pub = (self.ros2.odometry if self.ros2 else bus.publisher(keys.ODOM, messages.WheelOdometry)
-                         if self.direct else None)
+        self.odom_pub = (self.ros2.odometry if self.ros2 else runtime.output(keys.ODOM) if self.direct else None)
         if self.direct and not self.ros2:
-            bus.subscribe(keys.CMD_VEL, messages.VelocityCommand, self.direct.on_command)
-        bus.subscribe(f"{keys.SIM_PACE}/*", messages.Pace, self._on_pace)
+            runtime.subscribe(keys.CMD_VEL, self.direct.on_command)
+        runtime.subscribe(keys.SIM_PACE + "/*", self._on_pace)
         if self.lockstep is not None and self.direct is not None:  # the simulator takes the commands itself
             self.lockstep.on_pace(messages.Pace(0, 0, "", DIRECT_PARTICIPANT, upstream=SIMULATOR))
         self.emulator = None if self.direct else _make_emulator(wheels, args.pty_link, runtime, args.imu_rate_hz)

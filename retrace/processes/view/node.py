@@ -25,7 +25,8 @@ from retrace.recording.replay import relative_key
 from retrace.route.format import Route, RouteError, load_route
 from retrace.runtime.arguments import ArgumentParser
 from retrace.runtime.help_text import plain
-from retrace.runtime.process import ProcessRuntime, add_process_arguments
+from retrace.runtime.node import InputSpec, Node, NodeSpec
+from retrace.runtime.process import add_process_arguments
 
 DEFAULT_PORT = 8765
 #: How often the server's time is sent and late subscribers get the route again (wall seconds).
@@ -47,6 +48,13 @@ def build_parser() -> argparse.ArgumentParser:
                         help="write the Foxglove layout for these channels to FILE and exit")
     add_process_arguments(parser, default_name="view")
     return parser
+
+
+SPEC = NodeSpec(
+    name="view", parser=build_parser, about="serves the namespace to Foxglove over a WebSocket",
+    inputs=(InputSpec("**", None, "every data stream", optional=True),
+            InputSpec("@log/**", None, "every process's log lines", optional=True)),
+)
 
 
 def _find_route(where: str) -> Route | None:
@@ -86,7 +94,7 @@ def main(argv: list[str] | None = None) -> int:
 
     from retrace.foxglove.bridge import FoxgloveBridge
 
-    runtime = ProcessRuntime("viewer", args)
+    runtime = Node(SPEC, args)
     context = foxglove.Context()
     listener = _Subscriptions()
     try:
@@ -107,8 +115,8 @@ def main(argv: list[str] | None = None) -> int:
             return
         bridge.add(relative_key(key), message)
 
-    runtime.bus.subscribe_raw(runtime.keys.all_data, on_sample)
-    runtime.bus.subscribe_raw(runtime.keys.all_logs, on_sample)
+    runtime.subscribe_raw("**", on_sample)
+    runtime.subscribe_raw("@log/**", on_sample)
     runtime.info.update({"url": f"ws://{args.address}:{server.port}"})
     runtime.state = "serving"
     runtime.log.info("Foxglove: open a connection to ws://%s:%d (layout: examples/foxglove-layout.json)",

@@ -27,19 +27,19 @@ from collections.abc import Callable
 
 from retrace import messages
 from retrace.bus import keys
+from retrace.bus.service_params import request_params
 from retrace.core.control.errors import TrackingReference, TrackingState
 from retrace.core.control.law import LAWS, make_law, parse_gains
 from retrace.core.control.limits import DEFAULT_CATCH_UP_FRACTION, ZERO, Command, CommandLimits
 from retrace.core.fields import by_name
 from retrace.core.ssmr import JACKAL_LIMITS
-from retrace.processes.controller.requests import request_params
 from retrace.runtime.arguments import ArgumentParser
 from retrace.runtime.help_text import plain
-from retrace.runtime.inputs import Inputs, fifo
+from retrace.runtime.inputs import fifo
+from retrace.runtime.node import InputSpec, Node, NodeSpec, OutputSpec, ServiceSpec
 from retrace.runtime.pace import PaceReporter
-from retrace.runtime.process import ProcessRuntime, add_process_arguments
+from retrace.runtime.process import add_process_arguments
 
-KIND = "controller"
 #: --trigger reference: with no reference for this many periods, a command from what there is.
 FALLBACK_PERIODS = 2.5
 #: Command limits that the gains service sets alongside the law's gains.
@@ -71,6 +71,29 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+#: --trigger reference: odometry messages kept to pair with the references that answer them.
+ODOM_KEPT = 100
+#: This controller's own output stream, ``cmd_vel/<its name>``.
+COMMANDS = keys.CMD_VEL + "/{name}"
+
+SPEC = NodeSpec(
+    name="controller", parser=build_parser, paced=True,
+    about="runs one control law on odometry and the planner's reference, active or on hot standby",
+    inputs=(
+        InputSpec(keys.ODOM, messages.WheelOdometry, "the robot's state", policy=fifo(ODOM_KEPT)),
+        InputSpec(keys.PLANNER_REFERENCE, messages.Reference, "what to track: a command for each",
+                  policy=fifo(ODOM_KEPT)),
+        InputSpec(keys.CMD_VEL, messages.VelocityCommand, "the command applied now (bumpless transfer)"),
+        InputSpec(keys.CONTROL_ACTIVE, messages.ActiveController, "which controller drives"),
+    ),
+    outputs=(OutputSpec(COMMANDS, messages.VelocityCommand,
+                        "one per reference (--trigger reference) or --rate-hz", "this law's commands, for the "
+                        "selector; stamped with the odometry they answer", command=True),),
+    services=(ServiceSpec("@srv/controller/{name}/<instance>/gains", "read or set the law's gains and limits",
+                          "retrace control set|list"),),
+)
+
+
 def state_from(odom: messages.WheelOdometry) -> TrackingState:
     """The controller's view of the robot from an odometry message."""
     return by_name(TrackingState, odom)
@@ -92,7 +115,7 @@ def reference_at_odometry(ref: messages.Reference, odom: messages.WheelOdometry)
 class Controller:
     """Latest inputs, the law, and one tick's decision; shared by the bus callbacks and the loop."""
 
-    def __init__(self, runtime: ProcessRuntime, law_kind: str, limits: CommandLimits, stale_s: float,
+    def __init__(self, runtime: Node, law_kind: str, limits: CommandLimits, stale_s: float,
                  period_s: float) -> None:
         self.runtime, self.name = runtime, runtime.name
         self.law = make_law(law_kind, limits)
@@ -188,32 +211,25 @@ class Controller:
         (limited.warning if active else limited.info)(kind, "commanding zero: %s", problem)
 
 
-#: --trigger reference: odometry messages kept to pair with the references that answer them.
-ODOM_KEPT = 100
-
-
-def _run_on_references(runtime: ProcessRuntime, controller: Controller,
-                       publish: Callable[[int, Command], None], period_s: float) -> None:
+def _run_on_references(node: Node, controller: Controller, publish: Callable[[int, Command], None],
+                       period_s: float) -> None:
     """A command for each reference with the odometry of its stamp, stamped with it; while no
     reference comes, one every FALLBACK_PERIODS periods of the process clock (zero once the inputs
     are stale), so that a selector sees the controller alive before the planner runs. (A lockstep
     simulator holds just before its first step's time while it waits for everyone, so these are
     stamped before any odometry and answer none.)"""
-    inputs = Inputs(runtime.bus)
-    odom_in = inputs.add(keys.ODOM, messages.WheelOdometry, fifo(ODOM_KEPT))
-    ref_in = inputs.add(keys.PLANNER_REFERENCE, messages.Reference, fifo(ODOM_KEPT))
-    PaceReporter(runtime)  # subscribed: a lockstep simulator may start
     odometry: collections.OrderedDict[int, messages.WheelOdometry] = collections.OrderedDict()
     waiting: collections.deque[messages.Reference] = collections.deque(maxlen=ODOM_KEPT)
     period_ns = round(period_s * 1e9)
-    last_command_ns = runtime.now_ns()
-    while not runtime.stop_event.is_set():
-        inputs.wait(period_s)
-        for odom in odom_in.take_all():
-            odometry[odom.stamp_ns] = odom
-            while len(odometry) > ODOM_KEPT:
-                odometry.popitem(last=False)
-        waiting.extend(ref_in.take_all())
+    last_command_ns = node.now_ns()
+
+    def on_odometry(odom: messages.WheelOdometry) -> None:
+        odometry[odom.stamp_ns] = odom
+        while len(odometry) > ODOM_KEPT:
+            odometry.popitem(last=False)
+
+    def answer() -> None:
+        nonlocal last_command_ns
         newest_odom_ns = next(reversed(odometry), -1)
         while waiting:
             ref = waiting[0]
@@ -222,15 +238,20 @@ def _run_on_references(runtime: ProcessRuntime, controller: Controller,
                 if newest_odom_ns < ref.stamp_ns:
                     break  # its odometry is still on the way: wait for it
                 odom = odometry[newest_odom_ns]  # lost on the way: the newest, the reference brought to it
-                runtime.counters.add("reference_unpaired")
+                node.counters.add("reference_unpaired")
             waiting.popleft()
-            publish(ref.stamp_ns, controller.tick(runtime.now_ns(), odom, ref))
-            last_command_ns = runtime.now_ns()
-        now_ns = runtime.now_ns()
+            publish(ref.stamp_ns, controller.tick(node.now_ns(), odom, ref))
+            last_command_ns = node.now_ns()
+        now_ns = node.now_ns()
         if now_ns - last_command_ns >= FALLBACK_PERIODS * period_ns:  # no reference: judge what there is
-            runtime.counters.add("fallback_commands")
+            node.counters.add("fallback_commands")
             publish(now_ns, controller.tick(now_ns))
             last_command_ns = now_ns
+
+    node.on(keys.ODOM, on_odometry)
+    node.on(keys.PLANNER_REFERENCE, waiting.append)
+    PaceReporter(node)  # subscribed: a lockstep simulator may start
+    node.run(tick=answer, wait_s=period_s)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -242,7 +263,7 @@ def main(argv: list[str] | None = None) -> int:
     if not 0 <= args.catch_up_fraction <= 1:
         build_parser().error("--catch-up-fraction must be within [0, 1]")
     args.name = args.name or args.law
-    runtime = ProcessRuntime(KIND, args)
+    runtime = Node(SPEC, args)
     try:
         period_s = 1.0 / args.rate_hz
         limits = dataclasses.replace(CommandLimits.for_robot(args.max_speed_mps,
@@ -258,20 +279,20 @@ def main(argv: list[str] | None = None) -> int:
                 runtime.log.error("--gain refused: %s", reply.message)
                 return 2
         runtime.info.update({"law": args.law, "rate_hz": str(args.rate_hz)})
-        bus = runtime.bus
-        out = bus.publisher(keys.controller_cmd_vel(runtime.name), messages.VelocityCommand, command=True)
+        out = runtime.output(COMMANDS)
 
         def publish(stamp_ns: int, command: Command) -> None:
             out.put(messages.VelocityCommand(out.next_seq(), stamp_ns, "base_link", command.vx_mps,
                                              command.omega_radps, runtime.name))
 
-        bus.subscribe(keys.CMD_VEL, messages.VelocityCommand, controller.on_applied)
-        bus.subscribe(keys.CONTROL_ACTIVE, messages.ActiveController, controller.on_active)
-        bus.serve(runtime.keys.service(KIND, runtime.name, bus.instance, "gains"), controller.on_gains)
+        runtime.subscribe(keys.CMD_VEL, controller.on_applied)
+        runtime.subscribe(keys.CONTROL_ACTIVE, controller.on_active)
+        runtime.bus.serve(runtime.keys.service(runtime.kind, runtime.name, runtime.bus.instance, "gains"),
+                          controller.on_gains)
         runtime.state = "running"
         if args.trigger == "clock":
-            bus.subscribe(keys.ODOM, messages.WheelOdometry, controller.on_odom)
-            bus.subscribe(keys.PLANNER_REFERENCE, messages.Reference, controller.on_reference)
+            runtime.subscribe(keys.ODOM, controller.on_odom)
+            runtime.subscribe(keys.PLANNER_REFERENCE, controller.on_reference)
             PaceReporter(runtime)  # a lockstep simulator waits for it to be up before sim time starts
             for now_ns in runtime.clock.ticks(period_s, runtime.stop_event):
                 publish(now_ns, controller.tick(now_ns))

@@ -48,11 +48,11 @@ from retrace.jackal.kinematics import MAX_SPEED_MPS, MAX_YAW_RATE_RADPS, wheel_s
 from retrace.jackal.odometry import WheelOdometer
 from retrace.runtime.arguments import ArgumentParser, float_up_to, non_negative_float, positive_float, positive_int
 from retrace.runtime.help_text import plain
+from retrace.runtime.node import InputSpec, Node, NodeSpec, OutputSpec
 from retrace.runtime.pace import PaceReporter
-from retrace.runtime.process import ProcessRuntime, add_process_arguments
+from retrace.runtime.process import add_process_arguments
 from retrace.sim.pacing import SIMULATOR
 
-KIND = "jackal_driver"
 CHECK_PERIOD_S = 0.005  # watchdog and port poll granularity
 #: The watchdog trips this much before --watchdog-s: one check period plus the time to get the
 #: zero through the loop and the port, so the zero reaches the MCU within --watchdog-s.
@@ -100,14 +100,26 @@ def build_parser() -> argparse.ArgumentParser:
                         help="odometry heading from the wheels, or integrated from the MCU's "
                              "imu/data_raw yaw rate (as the stock odometry/filtered; falls back to the "
                              "wheels while no IMU sample comes)")
-    add_process_arguments(parser, default_name=KIND)
+    add_process_arguments(parser, default_name="jackal_driver")
     return parser
+
+
+SPEC = NodeSpec(
+    name="jackal_driver", parser=build_parser, paced=True,
+    about="the Jackal's MCU over rosserial: velocity commands to the wheels, odometry and status back",
+    inputs=(InputSpec(keys.CMD_VEL, messages.VelocityCommand, "the selected command: fresh by stamp, or zero"),),
+    outputs=(
+        OutputSpec(keys.ODOM, messages.WheelOdometry, "per MCU Feedback (50 Hz)", "wheel odometry"),
+        OutputSpec(keys.STATUS, messages.RobotStatus, "on change, 1 Hz", "e-stop, battery, faults, watchdog",
+                   tools=True),
+    ),
+)
 
 
 class JackalDriver:
     """Serial loop on the main thread; commands arrive on a Zenoh callback thread."""
 
-    def __init__(self, runtime: ProcessRuntime, args: argparse.Namespace) -> None:
+    def __init__(self, runtime: Node, args: argparse.Namespace) -> None:
         self.runtime, self.args = runtime, args
         self.log = runtime.log
         self.warn = runtime.limited_log
@@ -148,9 +160,9 @@ class JackalDriver:
         self._was_synced = False
         self._latched = False  # the odometer was latched for the current session
         self._oldest_accepted_ms = -math.inf
-        self.odom_pub = runtime.bus.publisher(keys.ODOM, messages.WheelOdometry)
-        self.status_pub = runtime.bus.publisher(keys.STATUS, messages.RobotStatus)
-        runtime.bus.subscribe(keys.CMD_VEL, messages.VelocityCommand, self.on_command)
+        self.odom_pub = runtime.output(keys.ODOM)
+        self.status_pub = runtime.output(keys.STATUS)
+        runtime.subscribe(keys.CMD_VEL, self.on_command)
         runtime.info.update(port=args.port, session="closed")
         for name in SHOWN_COUNTERS:  # shown by `retrace status` even while still zero
             self.counters.add(name, 0)
@@ -520,7 +532,7 @@ class JackalDriver:
 def main(argv: list[str] | None = None) -> int:
     """Run the driver until SIGINT/SIGTERM."""
     args = build_parser().parse_args(argv)
-    runtime = ProcessRuntime(KIND, args)
+    runtime = Node(SPEC, args)
     try:
         JackalDriver(runtime, args).run()
     finally:

@@ -14,9 +14,8 @@ from retrace.jackal.emulator import EmulatorConfig, McuEmulator
 from retrace.jackal.wheel_model import FirstOrderWheels
 from retrace.runtime.arguments import ArgumentParser, finite_float, non_negative_float, positive_float
 from retrace.runtime.help_text import plain
-from retrace.runtime.process import ProcessRuntime, add_process_arguments
-
-KIND = "mcu_emulator"
+from retrace.runtime.node import Node, NodeSpec
+from retrace.runtime.process import add_process_arguments
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -40,14 +39,18 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--md5-mismatch", action="append", default=[], metavar="TOPIC",
                         help="announce TOPIC with a wrong md5 (repeatable; the driver must refuse)")
     parser.add_argument("--estop", action="store_true", help="start with the external stop asserted")
-    add_process_arguments(parser, default_name=KIND)
+    add_process_arguments(parser, default_name="mcu_emulator")
     return parser
+
+
+#: It talks to the driver over its pty, not the bus: no keys.
+SPEC = NodeSpec(name="mcu_emulator", parser=build_parser, about="an emulated Jackal MCU (rosserial) on a pty")
 
 
 def main(argv: list[str] | None = None) -> int:
     """Run the emulator until SIGINT/SIGTERM."""
     args = build_parser().parse_args(argv)
-    runtime = ProcessRuntime(KIND, args)
+    runtime = Node(SPEC, args)
     config = EmulatorConfig(
         feedback_id=args.feedback_id, status_id=args.status_id, cmd_drive_id=args.cmd_drive_id,
         wifi_id=args.wifi_id, feedback_rate_hz=args.feedback_rate_hz, status_rate_hz=args.status_rate_hz,

@@ -13,7 +13,8 @@ from retrace import messages
 from retrace.bus import keys
 from retrace.runtime.arguments import ArgumentParser
 from retrace.runtime.help_text import plain
-from retrace.runtime.process import ProcessRuntime, add_process_arguments
+from retrace.runtime.node import InputSpec, Node, NodeSpec, OutputSpec
+from retrace.runtime.process import add_process_arguments
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -23,19 +24,26 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+SPEC = NodeSpec(
+    name="pong", parser=build_parser, about="answers pings, for `retrace ping`",
+    inputs=(InputSpec(keys.PING, messages.Ping, "pings from `retrace ping`", optional=True),),
+    outputs=(OutputSpec(keys.PONG, messages.Pong, "one per ping", "the answer, stamped at receipt", command=True,
+                        tools=True),),
+)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run until SIGINT/SIGTERM."""
-    args = build_parser().parse_args(argv)
-    runtime = ProcessRuntime("pong", args)
-    pong = runtime.bus.publisher(keys.PONG, messages.Pong, command=True)
+    node = Node(SPEC, build_parser().parse_args(argv))
+    pong = node.output(keys.PONG)
 
     def on_ping(ping: messages.Ping) -> None:
         pong.put(messages.Pong(pong.next_seq(), time.time_ns(), "", ping.seq, ping.stamp_ns))
 
-    runtime.bus.subscribe(keys.PING, messages.Ping, on_ping)
-    runtime.state = "serving"
+    node.subscribe(keys.PING, on_ping)
+    node.state = "serving"
     try:
-        runtime.wait()
+        node.wait()
     finally:
-        runtime.close()
+        node.close()
     return 0

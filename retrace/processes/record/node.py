@@ -30,8 +30,9 @@ from retrace.runtime.arguments import (
     positive_float,
 )
 from retrace.runtime.help_text import plain
+from retrace.runtime.node import InputSpec, Node, NodeSpec
 from retrace.runtime.pace import PaceReporter
-from retrace.runtime.process import ProcessRuntime, add_process_arguments
+from retrace.runtime.process import add_process_arguments
 
 DEFAULT_DIRECTORY = Path("recordings")
 
@@ -53,8 +54,16 @@ def build_parser() -> argparse.ArgumentParser:
                         help="writer queue bound, MiB; beyond it messages are dropped and counted")
     parser.add_argument("--duration", type=non_negative_float, default=0.0, metavar="SECONDS",
                         help="stop after SECONDS (0: until SIGINT/SIGTERM)")
-    add_process_arguments(parser, default_name="recorder")
+    add_process_arguments(parser, default_name="record")
     return parser
+
+
+SPEC = NodeSpec(
+    name="record", parser=build_parser, paced=True,
+    about="records the namespace (or the given key expressions) to an MCAP file",
+    inputs=(InputSpec("{keys}", None, "every data stream and every process's log lines, or the KEYs given",
+                      optional=True, default=("**", "@log/**")),),
+)
 
 
 class BoundedQueue:
@@ -114,7 +123,7 @@ def main(argv: list[str] | None = None) -> int:
         except OSError as exc:
             print(f"retrace record: cannot create {output.parent}: {exc.strerror or exc}", file=sys.stderr)
             return 1
-    runtime = ProcessRuntime("recorder", args)
+    runtime = Node(SPEC, args)
     log = runtime.log
     try:
         writer = RecordingWriter(
@@ -161,9 +170,7 @@ def main(argv: list[str] | None = None) -> int:
 
     thread = threading.Thread(target=write_loop, name="mcap-writer", daemon=True)
     thread.start()
-    keys = args.keys or ["**", runtime.keys.all_logs]  # the processes' log lines too
-    for key in keys:
-        runtime.bus.subscribe_raw(key if key.startswith("retrace/") else runtime.keys.data(key), on_sample)
+    keys = runtime.subscribe_raw("{keys}", on_sample)  # by default the processes' log lines too
     runtime.info.update({"output": str(output), "keys": " ".join(keys)})
     PaceReporter(runtime)  # a lockstep simulator starts once it records, so nothing is missed
     runtime.state = "recording"

@@ -33,8 +33,9 @@ from retrace.camera.sources import CaptureSource, FolderSource, FrameSource, Sim
 from retrace.core.planner_config import CameraSettings, ConfigError
 from retrace.runtime.arguments import ArgumentParser, float_in, int_in, positive_float, positive_int
 from retrace.runtime.help_text import plain
+from retrace.runtime.node import InputSpec, Node, NodeSpec, OutputSpec, When
 from retrace.runtime.pace import PaceReporter
-from retrace.runtime.process import ProcessRuntime, add_process_arguments
+from retrace.runtime.process import add_process_arguments
 from retrace.sim.appearance import Appearance
 from retrace.sim.renderer import CameraParams
 from retrace.sim.schedule import GROUND_TRUTH_PERIOD_NS, first_frame_index, frame_time_ns
@@ -77,7 +78,17 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _make_source(args: argparse.Namespace, runtime: ProcessRuntime) -> FrameSource:
+SPEC = NodeSpec(
+    name="camera", parser=build_parser, paced=True,
+    about="camera frames: rendered from the simulator's ground truth, or from a device, a video or a folder",
+    inputs=(InputSpec(keys.SIM_GROUND_TRUTH, messages.GroundTruth, "the pose a simulated frame shows", latest=True,
+                      when=When("with --source sim", lambda args: args.source == "sim")),),
+    outputs=(OutputSpec(keys.CAMERA_IMAGE, messages.Image, "--rate-hz (default 10 Hz)",
+                        "frames with the camera's crop band and field of view"),),
+)
+
+
+def _make_source(args: argparse.Namespace, runtime: Node) -> FrameSource:
     kind, arg = parse_source(args.source)
     if kind == "sim":
         world = load_world(args.world)
@@ -86,7 +97,7 @@ def _make_source(args: argparse.Namespace, runtime: ProcessRuntime) -> FrameSour
                               projection=args.projection, color=args.encoding != "mono8")
         appearance = (Appearance.none() if args.appearance_seed is None
                       else Appearance.random(args.appearance_seed, len(world.textures), world.bounds_m))
-        truth = runtime.bus.latest(keys.SIM_GROUND_TRUTH, messages.GroundTruth)
+        truth = runtime.latest(keys.SIM_GROUND_TRUTH)
         return SimSource(world, camera, appearance, truth)
     if kind == "device":
         return CaptureSource(int(arg))
@@ -113,7 +124,7 @@ def main(argv: list[str] | None = None) -> int:
     if kind == "sim" and args.rate_hz > 1e9 / GROUND_TRUTH_PERIOD_NS:
         raise SystemExit(f"retrace camera: the simulated camera runs at most at the ground truth's "
                          f"{1e9 / GROUND_TRUTH_PERIOD_NS:.0f} Hz")
-    runtime = ProcessRuntime("camera", args)
+    runtime = Node(SPEC, args)
     try:
         source = _make_source(args, runtime)
     except (OSError, WorldError) as exc:
@@ -121,7 +132,7 @@ def main(argv: list[str] | None = None) -> int:
         runtime.close()
         return 1
     runtime.info.update({"source": args.source, "size": f"{args.width}x{args.height}", "encoding": args.encoding})
-    image_pub = runtime.bus.publisher(keys.CAMERA_IMAGE, messages.Image)
+    image_pub = runtime.output(keys.CAMERA_IMAGE)
     latency_ns = round(args.latency_ms * 1e6)
 
     def publish(data: bytes, stamp_ns: int) -> bool:
@@ -163,7 +174,7 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
-def _run_simulated(runtime: ProcessRuntime, source: SimSource, period_ns: int, latency_ns: int,
+def _run_simulated(runtime: Node, source: SimSource, period_ns: int, latency_ns: int,
                    encoded: Callable[[np.ndarray], bytes | None], publish: Callable[[bytes, int], bool]) -> None:
     """Frames at their sim times from the ground truth of that time, held ``latency_ns`` before
     they go out; a lockstep simulator is told to hold at each frame (and release) time."""

@@ -31,15 +31,15 @@ from collections.abc import Callable
 from retrace import messages
 from retrace.bus import keys
 from retrace.bus.keys import parse_liveliness
+from retrace.bus.service_params import request_params
 from retrace.core.freshness import stamp_problem
-from retrace.processes.controller.requests import request_params
 from retrace.runtime.arguments import ArgumentParser
 from retrace.runtime.help_text import plain
-from retrace.runtime.inputs import Inputs, QueuePolicy
+from retrace.runtime.inputs import QueuePolicy
+from retrace.runtime.node import InputSpec, Node, NodeSpec, OutputSpec, ServiceSpec
 from retrace.runtime.pace import PaceReporter
-from retrace.runtime.process import ProcessRuntime, add_process_arguments
+from retrace.runtime.process import add_process_arguments
 
-KIND = "control_selector"
 #: A candidate that has not published for this long is "alive but silent" and not selectable.
 SELECTABLE_SILENCE_S = 0.5
 #: Controllers' streams the selector keeps apart (cmd_vel/<name>); more are refused and counted.
@@ -63,10 +63,25 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+SPEC = NodeSpec(
+    name="control_selector", parser=build_parser, paced=True,
+    about="forwards exactly one live controller's commands to cmd_vel, with failover",
+    inputs=(InputSpec(keys.CMD_VEL + "/*", messages.VelocityCommand, "each controller's commands (cmd_vel/<name>)",
+                      policy=QueuePolicy(MAX_CANDIDATES), per_key=True, queue_name="candidates"),),
+    outputs=(
+        OutputSpec(keys.CMD_VEL, messages.VelocityCommand, "per forwarded command",
+                   "the selected controller's commands, or an explicit zero", command=True),
+        OutputSpec(keys.CONTROL_ACTIVE, messages.ActiveController, "on change, 1 Hz", "which controller drives"),
+    ),
+    services=(ServiceSpec("@srv/control/select", "select a controller (none stops), or read the selection",
+                          "retrace control use|list"),),
+)
+
+
 class Selector:
     """Active controller, live controllers, last command times; the forwarding and switching rules."""
 
-    def __init__(self, runtime: ProcessRuntime, fallback: list[str], input_timeout_s: float,
+    def __init__(self, runtime: Node, fallback: list[str], input_timeout_s: float,
                  initial: str = "", max_age_s: float = 0.2, max_ahead_s: float = 0.05) -> None:
         self.runtime, self.log = runtime, runtime.log
         # seconds on the process clock: sim time under --sim-time, monotonic wall time otherwise
@@ -80,9 +95,8 @@ class Selector:
         self.last_rx: dict[str, float] = {}  # monotonic time of each candidate's last command
         self.last_cmd: dict[str, messages.VelocityCommand] = {}
         self.active_since = 0.0
-        bus = runtime.bus
-        self.out = bus.publisher(keys.CMD_VEL, messages.VelocityCommand, command=True)
-        self.active_pub = bus.publisher(keys.CONTROL_ACTIVE, messages.ActiveController)
+        self.out = runtime.output(keys.CMD_VEL)
+        self.active_pub = runtime.output(keys.CONTROL_ACTIVE)
         self.reason = "start"
         self.stalled = False  # the active controller timed out: zero sent, waiting for it to resume
         self.closing = False  # set before the session closes: callbacks then publish nothing
@@ -235,34 +249,32 @@ def main(argv: list[str] | None = None) -> int:
         build_parser().error("--input-timeout-s must be in (0, 5]")
     if not (args.max_command_age_s > 0 and args.max_command_ahead_s >= 0):
         build_parser().error("--max-command-age-s must be > 0 and --max-command-ahead-s ≥ 0")
-    runtime = ProcessRuntime(KIND, args)
+    node = Node(SPEC, args)
     selector: Selector | None = None
     try:
         for name in [*args.fallback, *([args.initial] if args.initial else [])]:
             keys.check_chunk(name)
-        selector = Selector(runtime, args.fallback, args.input_timeout_s, args.initial, args.max_command_age_s,
+        selector = Selector(node, args.fallback, args.input_timeout_s, args.initial, args.max_command_age_s,
                             args.max_command_ahead_s)
-        bus = runtime.bus
-        inputs = Inputs(bus)
-        candidates = inputs.add(f"{keys.CMD_VEL}/*", messages.VelocityCommand, QueuePolicy(MAX_CANDIDATES),
-                                name="candidates", per_key=True)
-        bus.watch_liveliness(runtime.keys.liveliness_pattern("controller", "*"), selector.on_liveliness)
-        bus.serve(runtime.keys.singleton_service("control", "select"), selector.on_select)
-        runtime.info["fallback"] = ",".join(args.fallback)
-        PaceReporter(runtime)  # a lockstep simulator waits for it to be up before sim time starts
-        runtime.state = "running"
+        node.on(keys.CMD_VEL + "/*", selector.on_command)
+        node.bus.watch_liveliness(node.keys.liveliness_pattern("controller", "*"), selector.on_liveliness)
+        node.bus.serve(node.keys.singleton_service("control", "select"), selector.on_select)
+        node.info["fallback"] = ",".join(args.fallback)
+        PaceReporter(node)  # a lockstep simulator waits for it to be up before sim time starts
+        node.state = "running"
         next_heartbeat = time.monotonic()
-        while not runtime.stop_event.is_set():
-            inputs.wait(0.005)  # commands at once; the input timeout checked at least every 5 ms
-            for message, key in candidates.take_all_with_keys():
-                selector.on_command(message, key)
+
+        def check() -> None:
+            nonlocal next_heartbeat
             selector.check()
             if time.monotonic() >= next_heartbeat:
                 selector.heartbeat()
                 next_heartbeat += 1.0
+
+        node.run(tick=check, wait_s=0.005)  # commands at once; the input timeout checked at least every 5 ms
     finally:
         if selector is not None:
             with selector.lock:
                 selector.closing = True
-        runtime.close()
+        node.close()
     return 0

@@ -35,9 +35,9 @@ import zenoh
 
 from retrace import messages
 from retrace.bus import keys as keymod
-from retrace.processes.replayer.check_planner import CheckedPlanner, CheckError
 from retrace.recording import schemas
 from retrace.recording.check import FrameSchedule, compare_outputs
+from retrace.recording.check_planner import CheckedPlanner, CheckError
 from retrace.recording.reader import ChannelInfo, NotMcapError, RecordingReader
 from retrace.recording.replay import (
     PlaybackClock,
@@ -51,7 +51,8 @@ from retrace.recording.replay import (
 )
 from retrace.runtime.arguments import ArgumentParser, key_expression, non_negative_float, positive_float
 from retrace.runtime.help_text import plain
-from retrace.runtime.process import ProcessRuntime, add_process_arguments
+from retrace.runtime.node import InputSpec, Node, NodeSpec, OutputSpec, ServiceSpec, When, option
+from retrace.runtime.process import add_process_arguments
 
 DEFAULT_OUTPUTS = (keymod.PLANNER_REFERENCE, keymod.PLANNER_CORRECTION)
 #: What --check replays unless -k says otherwise: the planner's inputs.
@@ -111,8 +112,22 @@ def build_parser() -> argparse.ArgumentParser:
                              "running in the namespace (running), or start one unless one runs (auto)")
     parser.add_argument("--route", default=None, metavar="DIR",
                         help="--check: the route folder, if it is no longer where the recording says")
-    add_process_arguments(parser, default_name="replayer")
+    add_process_arguments(parser, default_name="replay")
     return parser
+
+
+SPEC = NodeSpec(
+    name="replay", parser=build_parser,
+    about="publishes a recording back onto the bus with its timing (--check: and compares the planner's outputs)",
+    inputs=(InputSpec("{outputs}", None, "the recomputed outputs of the planner it checks", optional=True,
+                      when=option("check"), default=DEFAULT_OUTPUTS),),
+    outputs=(
+        OutputSpec("{keys}", None, "as recorded", "the recording's messages on their keys", default=("**",)),
+        OutputSpec(keymod.SIM_CLOCK, messages.Clock, "--clock-hz of recorded time", "the recording's time",
+                   when=When("without --no-clock", lambda args: not args.no_clock)),
+    ),
+    services=(ServiceSpec("@srv/replay/control", "pause, resume, step, change the rate", "retrace replay-control"),),
+)
 
 
 def parse_control(payload: bytes | None) -> dict[str, str]:
@@ -126,7 +141,7 @@ def parse_control(payload: bytes | None) -> dict[str, str]:
 class Replayer:
     """Publishing state of one replay: publishers per key, playback clock, control, counters."""
 
-    def __init__(self, runtime: ProcessRuntime, args: argparse.Namespace) -> None:
+    def __init__(self, runtime: Node, args: argparse.Namespace) -> None:
         self.runtime, self.args = runtime, args
         self.bus = runtime.bus
         rate = args.rate if args.rate is not None else (0.0 if args.check else 1.0)
@@ -252,7 +267,7 @@ class Replayer:
         if self.args.no_clock or self.recorded_clock or stamp_ns <= self.last_clock_ns:
             return
         if self.clock_pub is None:
-            self.clock_pub = self.bus.publisher(keymod.SIM_CLOCK, messages.Clock)
+            self.clock_pub = self.runtime.output(keymod.SIM_CLOCK)
         self.clock_seq += 1
         rate = self.clock.rate if self.clock.rate > 0 else 0.0
         self.clock_pub.put(messages.Clock(self.clock_seq, stamp_ns, "", rate))
@@ -325,8 +340,7 @@ class Replayer:
                 self.last_output_s = time.monotonic()
                 self.cond.notify_all()
 
-        for out in self.outputs:
-            self.bus.subscribe_raw(self.runtime.keys.data(out), on_output)
+        self.runtime.subscribe_raw("{outputs}", on_output)
 
     def expect(self, stamp_ns: int) -> None:
         """Note the outputs the live run produced for an input just published."""
@@ -468,7 +482,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"retrace replay: --start {args.start:g} s is past the end of {args.file} ({length_s:.1f} s long)",
               file=sys.stderr)
         return 2
-    runtime = ProcessRuntime("replayer", args)
+    runtime = Node(SPEC, args)
     replayer = Replayer(runtime, args)
     start_ns, end_ns = time_window(span[0], replayer.options)
     replayer.span = (start_ns, min(end_ns, span[1]) if end_ns is not None else span[1])

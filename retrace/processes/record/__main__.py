@@ -1,0 +1,5 @@
+"""``python -m retrace.processes.record``: the recorder process."""
+
+from retrace.processes.record.node import main
+
+raise SystemExit(main())

@@ -1,5 +1,0 @@
-"""``python -m retrace.processes.scripted_teacher``."""
-
-from retrace.processes.scripted_teacher.process import main
-
-raise SystemExit(main())

@@ -1,0 +1,5 @@
+"""``python -m retrace.processes.teach_drive``."""
+
+from retrace.processes.teach_drive.node import main
+
+raise SystemExit(main())
