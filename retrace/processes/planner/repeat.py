@@ -1,7 +1,7 @@
 """``retrace repeat ROUTE``: localise along a taught route and publish the controller's reference.
 
-Inputs ``odom`` (a FIFO) and ``camera/image`` (a FIFO of frames), handled in stamp order
-(``retrace.core.localisation.input_order``): each odometry message at once, each frame right
+Inputs ``odom`` (a FIFO) and ``camera/image`` (a FIFO of frames), which the runtime hands it in
+stamp order (``retrace.runtime.stamp_order``): each odometry message at once, each frame right
 after the first odometry ``reorder_window_s`` past its stamp. So the outputs are a function of the
 inputs' stamps, live or replayed, whatever the load. A frame that comes later than that is taken
 at once and marked late; one that had to be skipped because too many waited is marked skipped.
