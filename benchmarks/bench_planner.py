@@ -1,6 +1,6 @@
 """Planner benchmark: cost per camera frame of matching against 2·K_s + 3 keyframes, next to a
 straightforward numpy reference implementation of the same matching and to the public code's
-method (reference §5.3), ratios measured in this run; and the corridor route-following
+method (docs/visual-planner.md §5.3), ratios measured in this run; and the corridor route-following
 localisation accuracy.
 
 Run:  python benchmarks/bench_planner.py      (about 30 s; prints a table)
@@ -49,7 +49,7 @@ def reference_matching(refs: list[np.ndarray], query: np.ndarray, d: int) -> tup
 
 
 def public_code_matching(refs: list[np.ndarray], query: np.ndarray, d: int) -> tuple[np.ndarray, np.ndarray]:
-    """The public code's NCC as reference §5.3 describes it: the padded reference shifted to ≥ 0,
+    """The public code's NCC as docs/visual-planner.md §5.3 describes it: the padded reference shifted to ≥ 0,
     the numerator offset by offset, window sums over W − 1 columns (not exactly Pearson)."""
     offsets, correlations = [], []
     rows, cols = query.shape
@@ -139,7 +139,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"  + preprocessing a 160x120 BGR frame         {full_s * 1e3:8.3f} ms")
     print(f"  localiser step (odometry + image)           {loc_s * 1e3:8.3f} ms")
     print(f"  numpy reference, per-offset Pearson loop    {ref_s * 1e3:8.3f} ms")
-    print(f"  public code's method (§5.3, per offset)     {public_s * 1e3:8.3f} ms   "
+    print(f"  public code's method (visual-planner §5.3, per offset)     {public_s * 1e3:8.3f} ms   "
           f"(same offsets on {same}/10 frames)")
     print(f"  speed-up (reference / matching)             {ref_s / match_s:8.1f} x")
     print(f"  speed-up (public code's method / matching)  {public_s / match_s:8.1f} x")

@@ -138,15 +138,17 @@ class Bus:
 
     # ---------------------------------------------------------------- publish / subscribe
     def publisher(
-        self, stream: str, cls: type[M], *, command: bool = False, absolute: bool = False
+        self, stream: str, cls: type[M], *, command: bool = False, absolute: bool = False, droppable: bool = False
     ) -> Publisher[M]:
         """A typed publisher on ``stream``, express (sent at once, not batched: at retrace's rates a
         batch costs a timer and a thread wake-up per message, about 3× the CPU of sending it).
-        ``command=True``: real-time priority. Congestion control DROP, or BLOCK on a lossless bus."""
+        ``command=True``: real-time priority. Congestion control DROP, or BLOCK on a lossless bus unless
+        ``droppable`` (log lines: a process must never wait to say something)."""
         key = stream if absolute else self.keys.data(stream)
         encoding = zenoh.Encoding("application/msgpack").with_schema(cls.schema_name())
         priority = zenoh.Priority.REAL_TIME if command else zenoh.Priority.DATA
-        pub = self.session.declare_publisher(key, encoding=encoding, congestion_control=self.congestion,
+        congestion = zenoh.CongestionControl.DROP if droppable else self.congestion
+        pub = self.session.declare_publisher(key, encoding=encoding, congestion_control=congestion,
                                              priority=priority, express=True)
         self._keep.append(pub)
         self.declared["publishes"].add(key)

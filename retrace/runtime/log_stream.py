@@ -52,7 +52,7 @@ class BusLogHandler(logging.Handler):
         self.monotonic = monotonic  # paces the burst cap (wall time)
         self.process, self.now_ns = f"{kind}/{name}", now_ns
         self.bus = bus
-        self.publisher = bus.publisher(bus.keys.log(kind, name), messages.LogRecord)
+        self.publisher = bus.publisher(bus.keys.log(kind, name), messages.LogRecord, droppable=True)
         self.bucket = TokenBucket(BURST_LINES, LINES_PER_S)
         self.dropped = 0
         self._inside = threading.local()

@@ -18,7 +18,9 @@ Freshness by stamp: a command stamped more than ``--max-command-age-s`` before t
 (or ``--max-command-ahead-s`` after it) is refused and counted, so a command held up on a link that
 was down is never forwarded. Timeouts run on the process clock (sim time under ``--sim-time``:
 a simulation held by lockstep is not "silent"). Each controller's stream has its own latest-only
-queue, so a flood on one key cannot push another's commands out.
+queue, and the selector listens only to the streams of controllers it knows (named by
+``--initial``/``--fallback``, or seen alive): a flood on any other ``cmd_vel/…`` key never reaches
+it, and one on a known key cannot push another's commands out.
 """
 
 from __future__ import annotations
@@ -35,14 +37,14 @@ from retrace.core.freshness import stamp_problem
 from retrace.processes.controller.requests import request_params
 from retrace.runtime.arguments import ArgumentParser
 from retrace.runtime.help_text import plain
-from retrace.runtime.inputs import Inputs, QueuePolicy
+from retrace.runtime.inputs import LATEST, Input, Inputs
 from retrace.runtime.pace import PaceReporter
 from retrace.runtime.process import ProcessRuntime, add_process_arguments
 
 KIND = "control_selector"
 #: A candidate that has not published for this long is "alive but silent" and not selectable.
 SELECTABLE_SILENCE_S = 0.5
-#: Controllers' streams the selector keeps apart (cmd_vel/<name>); more are refused and counted.
+#: Controllers' streams the selector listens to (cmd_vel/<name>), at most.
 MAX_CANDIDATES = 32
 
 
@@ -150,6 +152,11 @@ class Selector:
             return messages.ServiceReply(0, time.time_ns(), "", False, problem, values)
         return messages.ServiceReply(0, time.time_ns(), "", True, f"active: {want}", values)
 
+    def known(self) -> list[str]:
+        """Every controller name seen alive so far."""
+        with self.lock:
+            return sorted(self.alive)
+
     # ------------------------------------------------------------------ rules (caller holds the lock)
     def _live(self) -> list[str]:
         return sorted(name for name, ids in self.alive.items() if ids)
@@ -248,8 +255,15 @@ def main(argv: list[str] | None = None) -> int:
                             args.max_command_ahead_s)
         bus = runtime.bus
         inputs = Inputs(bus)
-        candidates = inputs.add(f"{keys.CMD_VEL}/*", messages.VelocityCommand, QueuePolicy(MAX_CANDIDATES),
-                                name="candidates", per_key=True)
+        streams: dict[str, Input[messages.VelocityCommand]] = {}
+
+        def listen_to_known() -> None:  # one latest-only queue per controller, declared on this thread
+            for name in [*args.fallback, *([args.initial] if args.initial else []), *selector.known()]:
+                if name not in streams and len(streams) < MAX_CANDIDATES:
+                    streams[name] = inputs.add(keys.controller_cmd_vel(name), messages.VelocityCommand, LATEST,
+                                               name=f"cmd_vel_{name}")
+
+        listen_to_known()
         bus.watch_liveliness(runtime.keys.liveliness_pattern("controller", "*"), selector.on_liveliness)
         bus.serve(runtime.keys.singleton_service("control", "select"), selector.on_select)
         runtime.info["fallback"] = ",".join(args.fallback)
@@ -258,8 +272,10 @@ def main(argv: list[str] | None = None) -> int:
         next_heartbeat = time.monotonic()
         while not runtime.stop_event.is_set():
             inputs.wait(0.005)  # commands at once; the input timeout checked at least every 5 ms
-            for message, key in candidates.take_all_with_keys():
-                selector.on_command(message, key)
+            listen_to_known()
+            for stream in streams.values():
+                for message, key in stream.take_all_with_keys():
+                    selector.on_command(message, key)
             selector.check()
             if time.monotonic() >= next_heartbeat:
                 selector.heartbeat()
