@@ -70,6 +70,7 @@ class CheckReport:
     differences: tuple[Difference, ...]
     lost: dict[str, int] = dataclasses.field(default_factory=dict)  # gaps in the recomputed seq
     unrecorded: dict[str, int] = dataclasses.field(default_factory=dict)  # gaps in the recorded seq
+    after_end: dict[str, int] = dataclasses.field(default_factory=dict)  # recomputed past the recording's last
 
     def _count(self, key: str, kind: str) -> int:
         return sum(1 for d in self.differences if d.key == key and d.kind == kind)
@@ -108,7 +109,9 @@ class CheckReport:
             lines.append(f"check {key}: {self.compared.get(key, 0)} compared, {counts.get('differs', 0)} differ, "
                          f"{counts.get('missing', 0)} missing ({self.lost.get(key, 0)} lost on the way), "
                          f"{counts.get('extra', 0)} extra ({self.unrecorded.get(key, 0)} the recording lost), "
-                         f"{counts.get('undecodable', 0)} undecodable")
+                         f"{counts.get('undecodable', 0)} undecodable"
+                         + (f"; {self.after_end[key]} answer inputs the live planner had no time to answer "
+                            "(after its last recorded output)" if self.after_end.get(key) else ""))
         first = self.first_difference
         if first is not None:
             lines.append(f"first difference: {first}; it answers the {_input_of(first.key)} stamped "
@@ -163,9 +166,14 @@ def compare_outputs(
     compared: dict[str, int] = {}
     lost: dict[str, int] = {}
     unrecorded: dict[str, int] = {}
+    after_end: dict[str, int] = {}
     for key in sorted(set(expected) | set(actual)):
         want = _decoded(expected.get(key, []), key, diffs)
         got = _decoded(actual.get(key, []), key, diffs)
+        if want:  # the live planner stopped after its last recorded output: later ones are not compared
+            last = max(m.stamp_ns for m in want)
+            after_end[key] = sum(1 for m in got if m.stamp_ns > last)
+            got = [m for m in got if m.stamp_ns <= last]
         lost[key], unrecorded[key] = _gaps(got), _gaps(want)
         got_by_stamp: dict[int, list[messages.Message]] = defaultdict(list)
         for m in got:
@@ -184,7 +192,7 @@ def compare_outputs(
         for stamp, rest in sorted(got_by_stamp.items()):
             diffs.extend(Difference(key, stamp, "extra") for _ in rest)
         compared[key] = n
-    return CheckReport(compared, tuple(diffs), lost, unrecorded)
+    return CheckReport(compared, tuple(diffs), lost, unrecorded, after_end)
 
 
 def _gaps(outputs: list[messages.Message]) -> int:

@@ -80,7 +80,10 @@ def test_a_repeat_does_not_depend_on_the_rate_the_load_or_a_flood(tmp_path: Path
         assert health.frames_skipped == 0 and health.frames_dropped == 0 and health.frames_late == 0, (name, health)
         assert health.frames_taken >= health.frames_published - 2, (name, health)
     flooded = runs["flooded"].health
-    assert flooded.inputs_dropped > 1000  # the flood was there and went nowhere
+    flood = sum(1 for m in RecordingReader(runs["flooded"].recording).messages() if m.topic.endswith("cmd_vel/flood"))
+    print(f"flood: {flood} messages recorded on cmd_vel/flood; clock jumps held {flooded.clock_jumps_held}, "
+          f"inputs dropped {flooded.inputs_dropped}")
+    assert flood > 10_000  # the flood was there (the recorder took it) and changed nothing above
     assert flooded.clock_jumps_held >= 5  # every process on sim time ignored the absurd clock
 
     # the loaded run's recording replays into the planner with no difference

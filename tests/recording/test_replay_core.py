@@ -91,7 +91,7 @@ def test_check_reports_missing_extra_and_changed_fields():
     recorded = {"planner/reference": [ref(1, 0.0), ref(2, 0.1), ref(3, 0.2)]}
     same = {"planner/reference": [ref(1, 0.0, seq=7), ref(2, 0.1, seq=8), ref(3, 0.2, seq=9)]}
     assert compare_outputs(recorded, same).ok  # seq may differ
-    changed = {"planner/reference": [ref(1, 0.0), ref(2, 0.1000001), ref(4, 0.3)]}
+    changed = {"planner/reference": [ref(0, 0.3), ref(1, 0.0), ref(2, 0.1000001)]}
     report = compare_outputs(recorded, changed)
     kinds = sorted(d.kind for d in report.differences)
     assert kinds == ["differs", "extra", "missing"]
@@ -99,6 +99,9 @@ def test_check_reports_missing_extra_and_changed_fields():
     assert compare_outputs(recorded, {"planner/reference": [ref(1, 0.0), ref(2, 0.1000001), ref(3, 0.2)]},
                            tolerance=1e-3).ok
     assert "1 differ" in "\n".join(report.summary_lines())
+    # an output answering an input after the recording's last output (the live planner stopped first)
+    later = compare_outputs(recorded, {"planner/reference": [ref(1, 0.0), ref(2, 0.1), ref(3, 0.2), ref(4, 0.3)]})
+    assert later.ok and later.after_end == {"planner/reference": 1}
 
 
 def test_check_tells_outputs_lost_on_the_way_from_missing_ones():
