@@ -303,6 +303,15 @@ class RecordingReader:
         window = None
         if start_ns is not None or end_ns is not None:
             window = (start_ns or 0, end_ns if end_ns is not None else 2**64)
+        if want is not None:  # asked once per channel, not once per message
+            asked, verdicts = want, {}
+
+            def want(channel: ChannelInfo) -> bool:
+                verdict = verdicts.get(channel.id)
+                if verdict is None:
+                    verdict = verdicts[channel.id] = asked(channel)
+                return verdict
+
         self.problems.clear()
         with open(self.path, "rb") as f:
             size = f.seek(0, 2)

@@ -29,7 +29,7 @@ from retrace.bus import keys
 from retrace.core.freshness import StampJumps
 from retrace.core.localisation import CorrectionResult, ReferenceSample, RepeatLocaliser
 from retrace.core.localisation.input_order import Frame, InputOrder, Odometry
-from retrace.core.planner_config import ConfigError, add_config_arguments, config_from_args
+from retrace.core.planner_config import CameraSettings, ConfigError, add_config_arguments, config_from_args
 from retrace.processes.planner.frames import FrameError, camera_settings, decode_frame, says_anything
 from retrace.processes.planner.setup import setup_message
 from retrace.route.bank import normalise_frame, prepare_route
@@ -112,6 +112,8 @@ class RepeatPlanner:
         self.pace = PaceReporter(runtime, upstream=keys.CAMERA_IMAGE, window_ns=window_ns, announce=False)
         self.odom_stamps, self.frame_stamps = StampJumps(MAX_STAMP_JUMP_NS), StampJumps(MAX_STAMP_JUMP_NS)
         self.frame_lags_ns: collections.deque[int] = collections.deque(maxlen=1000)
+        self.camera_seen: CameraSettings | None = None
+        self.camera_differs = False
         self.next_setup_s = 0.0
 
     # ------------------------------------------------------------------ inputs
@@ -179,8 +181,10 @@ class RepeatPlanner:
     def judge(self, image: messages.Image) -> tuple[CorrectionResult | None, str]:
         """The localiser's verdict on one frame, or why it could not give one."""
         camera, config = camera_settings(image), self.config
-        differs = says_anything(camera) and camera.applied_to(config) != config
-        if differs and not self.runtime.counters["camera_differs"]:
+        if camera != self.camera_seen:  # compared with the route's once per camera setting, not per frame
+            self.camera_seen = camera
+            self.camera_differs = says_anything(camera) and camera.applied_to(config) != config
+        if self.camera_differs and not self.runtime.counters["camera_differs"]:
             self.runtime.counters.add("camera_differs")  # the route's crop and FOV are used, as taught
             self.log.warning("the camera's settings %s differ from the route's (crop %.2f/%.2f, fov %.1f°)", camera,
                              config.crop_top, config.crop_bottom, config.fov_deg)

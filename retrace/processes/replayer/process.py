@@ -373,14 +373,16 @@ class Replayer:
                 self.cond.wait(0.02)
 
     def settle(self) -> None:
-        """Wait for the last outputs: until none came for 0.5 s (at most --check-timeout)."""
+        """Wait for the last outputs: until every recorded one has its recomputed counterpart, or
+        none came for 0.5 s (one the recording has may never come), at most --check-timeout."""
         end = time.monotonic() + self.args.check_timeout
-        while time.monotonic() < end and not self.runtime.stop_event.is_set():
-            with self.cond:
-                quiet = time.monotonic() - self.last_output_s
-            if quiet > 0.5:
-                return
-            time.sleep(0.05)
+        with self.cond:
+            while time.monotonic() < end and not self.runtime.stop_event.is_set():
+                if all(self.received_by_stamp[w] >= n for w, n in self.expected_by_stamp.items()):
+                    return
+                if time.monotonic() - max(self.last_output_s, self.last_sent_s) > 0.5:
+                    return
+                self.cond.wait(0.02)
 
     # ------------------------------------------------------------------ main loop
     def play_once(self, reader: RecordingReader, start_ns: int, end_ns: int | None) -> bool:
