@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import collections
+import dataclasses
 import math
 import sys
 import time
@@ -48,6 +49,8 @@ FRAME_QUEUE = 64
 MAX_STAMP_JUMP_NS = 5_000_000_000
 #: planner/setup is repeated this often (wall time), for a recorder that starts late.
 SETUP_PERIOD_S = 2.0
+#: The status figures (progress, frame lag) are brought up to date this often (wall time).
+INFO_PERIOD_S = 0.5
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -114,7 +117,8 @@ class RepeatPlanner:
         self.frame_lags_ns: collections.deque[int] = collections.deque(maxlen=1000)
         self.camera_seen: CameraSettings | None = None
         self.camera_differs = False
-        self.next_setup_s = 0.0
+        self.next_setup_s = self.next_info_s = 0.0
+        self.setup: messages.PlannerSetup | None = None
 
     # ------------------------------------------------------------------ inputs
     def take(self, message: messages.WheelOdometry | messages.Image) -> None:
@@ -220,12 +224,17 @@ class RepeatPlanner:
                                                  reason, self.localiser.belief_keyframe, self.localiser.count))
 
     def housekeeping(self) -> None:
-        """planner/setup now and then; status figures."""
+        """planner/setup now and then; status figures twice a second (not on every input)."""
         now = time.monotonic()
         if now >= self.next_setup_s:
             self.next_setup_s = now + SETUP_PERIOD_S
-            self.setup_pub.put(setup_message(self.setup_pub.next_seq(), self.runtime.now_ns(), self.route,
-                                             self.config))
+            if self.setup is None:  # the route and the settings do not change: its digest once
+                self.setup = setup_message(0, 0, self.route, self.config)
+            self.setup_pub.put(dataclasses.replace(self.setup, seq=self.setup_pub.next_seq(),
+                                                   stamp_ns=self.runtime.now_ns()))
+        if now < self.next_info_s:
+            return
+        self.next_info_s = now + INFO_PERIOD_S
         info = self.runtime.info
         info["progress"] = f"{self.localiser.progress_lambda:.2f}"
         info["frames_waiting"] = str(self.order.waiting)
