@@ -295,6 +295,16 @@ class Node(ProcessRuntime):
         return self.inputs.add(self._key(port), port.message, port.policy, per_key=port.per_key,
                                name=port.queue_name or _queue_name(port.key))
 
+    def queue_of(self, key: str, concrete: str, name: str) -> Input[Any]:
+        """A queue on one ``concrete`` key inside the declared wildcard input ``key`` (the selector
+        listens to ``cmd_vel/<name>`` of each controller it knows, one queue each)."""
+        port = self.spec.input(key)
+        assert port.message is not None and port.policy is not None, f"{key} is not declared with a queue"
+        if not any(zenoh.KeyExpr(p).includes(zenoh.KeyExpr(concrete))
+                   for p in expand(port.key, self.args, self.name, self.kind, port.default)):
+            raise KeyError(f"{concrete} is not within the declared input {port.key!r}")
+        return self.inputs.add(concrete, port.message, port.policy, name=name)
+
     # ------------------------------------------------------------------ the loop
     def on(self, key: str, handler: Callable[..., None]) -> None:
         """Deliver the declared queued input ``key`` to ``handler`` from :meth:`run`:

@@ -18,7 +18,9 @@ Freshness by stamp: a command stamped more than ``--max-command-age-s`` before t
 (or ``--max-command-ahead-s`` after it) is refused and counted, so a command held up on a link that
 was down is never forwarded. Timeouts run on the process clock (sim time under ``--sim-time``:
 a simulation held by lockstep is not "silent"). Each controller's stream has its own latest-only
-queue, so a flood on one key cannot push another's commands out.
+queue, and the selector listens only to the streams of controllers it knows (named by
+``--initial``/``--fallback``, or seen alive): a flood on any other ``cmd_vel/…`` key never reaches
+it, and one on a known key cannot push another's commands out.
 """
 
 from __future__ import annotations
@@ -35,14 +37,14 @@ from retrace.bus.service_params import request_params
 from retrace.core.freshness import stamp_problem
 from retrace.runtime.arguments import ArgumentParser
 from retrace.runtime.help_text import plain
-from retrace.runtime.inputs import QueuePolicy
+from retrace.runtime.inputs import LATEST, Input
 from retrace.runtime.node import InputSpec, Node, NodeSpec, OutputSpec, ServiceSpec
 from retrace.runtime.pace import PaceReporter
 from retrace.runtime.process import add_process_arguments
 
 #: A candidate that has not published for this long is "alive but silent" and not selectable.
 SELECTABLE_SILENCE_S = 0.5
-#: Controllers' streams the selector keeps apart (cmd_vel/<name>); more are refused and counted.
+#: Controllers' streams the selector listens to (cmd_vel/<name>), at most.
 MAX_CANDIDATES = 32
 
 
@@ -66,8 +68,9 @@ def build_parser() -> argparse.ArgumentParser:
 SPEC = NodeSpec(
     name="control_selector", parser=build_parser, paced=True,
     about="forwards exactly one live controller's commands to cmd_vel, with failover",
-    inputs=(InputSpec(keys.CMD_VEL + "/*", messages.VelocityCommand, "each controller's commands (cmd_vel/<name>)",
-                      policy=QueuePolicy(MAX_CANDIDATES), per_key=True, queue_name="candidates"),),
+    inputs=(InputSpec(keys.CMD_VEL + "/*", messages.VelocityCommand,
+                      "the commands of each controller it knows (cmd_vel/<name>: --initial, --fallback, "
+                      "or seen alive), latest only, one queue each", policy=LATEST),),
     outputs=(
         OutputSpec(keys.CMD_VEL, messages.VelocityCommand, "per forwarded command",
                    "the selected controller's commands, or an explicit zero", command=True),
@@ -159,6 +162,11 @@ class Selector:
             self.log.warning("select %r refused: %s", want, problem)
             return messages.ServiceReply(0, time.time_ns(), "", False, problem, values)
         return messages.ServiceReply(0, time.time_ns(), "", True, f"active: {want}", values)
+
+    def known(self) -> list[str]:
+        """Every controller name seen alive so far."""
+        with self.lock:
+            return sorted(self.alive)
 
     # ------------------------------------------------------------------ rules (caller holds the lock)
     def _live(self) -> list[str]:
@@ -256,7 +264,15 @@ def main(argv: list[str] | None = None) -> int:
             keys.check_chunk(name)
         selector = Selector(node, args.fallback, args.input_timeout_s, args.initial, args.max_command_age_s,
                             args.max_command_ahead_s)
-        node.on(keys.CMD_VEL + "/*", selector.on_command)
+        streams: dict[str, Input[messages.VelocityCommand]] = {}
+
+        def listen_to_known() -> None:  # one latest-only queue per controller, declared on this thread
+            for name in [*args.fallback, *([args.initial] if args.initial else []), *selector.known()]:
+                if name not in streams and len(streams) < MAX_CANDIDATES:
+                    streams[name] = node.queue_of(keys.CMD_VEL + "/*", keys.controller_cmd_vel(name),
+                                                  f"cmd_vel_{name}")
+
+        listen_to_known()
         node.bus.watch_liveliness(node.keys.liveliness_pattern("controller", "*"), selector.on_liveliness)
         node.bus.serve(node.keys.singleton_service("control", "select"), selector.on_select)
         node.info["fallback"] = ",".join(args.fallback)
@@ -266,6 +282,10 @@ def main(argv: list[str] | None = None) -> int:
 
         def check() -> None:
             nonlocal next_heartbeat
+            listen_to_known()
+            for stream in streams.values():
+                for message, key in stream.take_all_with_keys():
+                    selector.on_command(message, key)
             selector.check()
             if time.monotonic() >= next_heartbeat:
                 selector.heartbeat()

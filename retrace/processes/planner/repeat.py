@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import collections
+import dataclasses
 import math
 import sys
 import time
@@ -30,7 +31,7 @@ from retrace.camera.frames import FrameError, camera_settings, decode_frame, say
 from retrace.core.fields import by_name
 from retrace.core.localisation import CorrectionResult, ReferenceSample, RepeatLocaliser
 from retrace.core.localisation.input_order import Frame, Odometry
-from retrace.core.planner_config import ConfigError
+from retrace.core.planner_config import CameraSettings, ConfigError
 from retrace.route.bank import normalise_frame, prepare_route
 from retrace.route.format import RouteError, load_route
 from retrace.route.settings import add_config_arguments, config_from_args, setup_message
@@ -49,6 +50,8 @@ FRAME_QUEUE = 64
 MAX_STAMP_JUMP_NS = 5_000_000_000
 #: planner/setup is repeated this often (wall time), for a recorder that starts late.
 SETUP_PERIOD_S = 2.0
+#: The status figures (progress, frame lag) are brought up to date this often (wall time).
+INFO_PERIOD_S = 0.5
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -115,7 +118,10 @@ class RepeatPlanner:
                                             max_stamp_jump_ns=MAX_STAMP_JUMP_NS)
         self.pace = PaceReporter(runtime, upstream=keys.CAMERA_IMAGE, window_ns=window_ns)  # inputs subscribed
         self.frame_lags_ns: collections.deque[int] = collections.deque(maxlen=1000)
-        self.next_setup_s = 0.0
+        self.camera_seen: CameraSettings | None = None
+        self.camera_differs = False
+        self.next_setup_s = self.next_info_s = 0.0
+        self.setup: messages.PlannerSetup | None = None
 
     # ------------------------------------------------------------------ inputs
     def take(self, event: Odometry[messages.WheelOdometry] | Frame[messages.Image]) -> None:
@@ -164,8 +170,10 @@ class RepeatPlanner:
     def judge(self, image: messages.Image) -> tuple[CorrectionResult | None, str]:
         """The localiser's verdict on one frame, or why it could not give one."""
         camera, config = camera_settings(image), self.config
-        differs = says_anything(camera) and camera.applied_to(config) != config
-        if differs and not self.runtime.counters["camera_differs"]:
+        if camera != self.camera_seen:  # compared with the route's once per camera setting, not per frame
+            self.camera_seen = camera
+            self.camera_differs = says_anything(camera) and camera.applied_to(config) != config
+        if self.camera_differs and not self.runtime.counters["camera_differs"]:
             self.runtime.counters.add("camera_differs")  # the route's crop and FOV are used, as taught
             self.log.warning("the camera's settings %s differ from the route's (crop %.2f/%.2f, fov %.1f°)", camera,
                              config.image.crop_top, config.image.crop_bottom, config.image.fov_deg)
@@ -201,12 +209,17 @@ class RepeatPlanner:
                                                  reason, self.localiser.belief_keyframe, self.localiser.count))
 
     def housekeeping(self) -> None:
-        """planner/setup now and then; status figures."""
+        """planner/setup now and then; status figures twice a second (not on every input)."""
         now = time.monotonic()
         if now >= self.next_setup_s:
             self.next_setup_s = now + SETUP_PERIOD_S
-            self.setup_pub.put(setup_message(self.setup_pub.next_seq(), self.runtime.now_ns(), self.route,
-                                             self.config))
+            if self.setup is None:  # the route and the settings do not change: its digest once
+                self.setup = setup_message(0, 0, self.route, self.config)
+            self.setup_pub.put(dataclasses.replace(self.setup, seq=self.setup_pub.next_seq(),
+                                                   stamp_ns=self.runtime.now_ns()))
+        if now < self.next_info_s:
+            return
+        self.next_info_s = now + INFO_PERIOD_S
         info = self.runtime.info
         info["progress"] = f"{self.localiser.progress_lambda:.2f}"
         info["frames_waiting"] = str(self.order.waiting)
