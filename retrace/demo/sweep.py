@@ -21,7 +21,7 @@ from retrace.demo.evaluation import evaluate_demo
 from retrace.demo.figures import sweep_figure
 from retrace.demo.health import RunHealth
 from retrace.demo.pipeline import DemoOptions, repeat, teach
-from retrace.demo.table import format_table
+from retrace.demo.table import format_table, ratio_lines
 from retrace.processes.planner.repeat import build_parser as build_repeat_parser
 from retrace.route.settings import config_from_args
 from retrace.sim.terrain import DEMO_TERRAINS
@@ -179,7 +179,7 @@ def run_sweep(cases: list[EvalCase], out_dir: Path, rate: float, route: str,
         runs.append(entry)
     rows = [(label, aggregate(rs)) for label, rs in reports.items()]
     figure = sweep_figure(out_dir / "eval.png", rows) if rows else None
-    table = format_table(rows) if rows else "(no completed runs)"
+    table = "\n".join([format_table(rows), *ratio_lines(rows)]) if rows else "(no completed runs)"
     return {"rows": rows, "runs": runs, "table": table + "\n" + health_lines(runs),
             "figure": None if figure is None else str(figure)}
 

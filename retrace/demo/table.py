@@ -13,9 +13,9 @@ def _cell(value: float | None, digits: int = 3) -> str:
     return "—" if value is None else f"{value:.{digits}f}"
 
 
-def _metric(summary: Mapping[str, Any], key: str, stat: str = "mean", digits: int = 3) -> str:
+def _metric(summary: Mapping[str, Any], key: str, stat: str = "mean", digits: int = 3, scale: float = 1.0) -> str:
     entry = summary["metrics"].get(key)
-    return "—" if entry is None else _cell(entry[stat], digits)
+    return "—" if entry is None or entry[stat] is None else _cell(entry[stat] * scale, digits)
 
 
 def _pooled_cell(summary: Mapping[str, Any], axis: str) -> str:
@@ -25,16 +25,18 @@ def _pooled_cell(summary: Mapping[str, Any], axis: str) -> str:
     return f"{pooled['mean']:.3f}±{pooled['std']:.3f}"
 
 
+#: Reading (i), the distance to the taught path, leads: it is what "how far off the path" means
+#: and the one reading that applies to the baseline as well (docs/metrics.md §8).
 TABLE_COLUMNS = (
     "Method",
     "n",
+    "dist. (i) to path, mean (cm)",
+    "dist. (i) max (cm)",
+    "MAE θ (deg)",
     "MAE x (m)",
     "MAE y (m)",
-    "MAE θ (deg)",
-    "mean dist. (i) cross-track (m)",
-    "mean dist. (ii) ref. (m)",
-    "mean dist. (iii) keyframe (m)",
-    "max dist. (i) (m)",
+    "dist. (ii) ref. (m)",
+    "dist. (iii) keyframe (m)",
     "Success",
     "Stability",
 )
@@ -58,13 +60,13 @@ def format_table(rows: Sequence[tuple[str, Mapping[str, Any]]]) -> str:
         cells = [
             method,
             str(summary["n_runs"]),
+            _metric(summary, "cross_track_mean_m", digits=2, scale=100),
+            _metric(summary, "cross_track_max_m", stat="max", digits=1, scale=100),
+            _metric(summary, "mae_yaw_deg", digits=2),
             _pooled_cell(summary, "x"),
             _pooled_cell(summary, "y"),
-            _metric(summary, "mae_yaw_deg", digits=2),
-            _metric(summary, "cross_track_mean_m"),
             _metric(summary, "ref_distance_mean_m"),
             _metric(summary, "keyframe_distance_mean_m"),
-            _metric(summary, "cross_track_max_m", stat="max"),
             success,
             stability_cell,
         ]
@@ -84,7 +86,7 @@ def _table_notes(rows: Sequence[tuple[str, Mapping[str, Any]]]) -> list[str]:
         "Distance error, three readings (the paper does not state which it used):",
         f"  (i) cross-track: mean |d| to the dense taught polyline (point-to-segment, monotone window "
         f"−{c['window_back_m']}/+{c['window_forward_m']} m), time-averaged; mean over runs.",
-        "  max dist. (i): the largest |d| of any run.",
+        "  dist. (i) max: the largest |d| of any run.",
         "  (ii) reference distance: mean |(e_x, e_y)| to the time-indexed reference point (— without a reference);",
         "       r(t) is the reference the run's own planner published, for the baseline too (docs/metrics.md §1 would",
         "       take the SMC run's; against it the baseline, about 1 m behind its pace, reads ~1 m); MAE x, y, θ too.",
@@ -98,3 +100,28 @@ def _table_notes(rows: Sequence[tuple[str, Mapping[str, Any]]]) -> list[str]:
         f"Ground truth resampled at {c['resample_rate_hz']} Hz; window start: {', '.join(settings['start_rules'])}; "
         f"end: {', '.join(settings['end_rules'])}; L0 = {c['exclude_first_m']} m (off-path starts only).",
     ]
+
+
+#: The ratios the paper reports SMC against the baseline by (its 0.6× claim: MAE θ and max |d|).
+RATIO_METRICS = (("dist. (i) mean", "cross_track_mean_m", "mean"), ("MAE θ", "mae_yaw_deg", "mean"),
+                 ("dist. (i) max", "cross_track_max_m", "max"))
+
+
+def ratio_lines(rows: Sequence[tuple[str, Mapping[str, Any]]]) -> list[str]:
+    """SMC ÷ baseline for each case both ran (rows labelled ``group: smc …`` and ``group: baseline …``)."""
+    by_label = dict(rows)
+    lines = []
+    for label, smc in rows:
+        group, _, rest = label.partition(": ")
+        if not rest.startswith("smc "):
+            continue
+        baseline = by_label.get(f"{group}: baseline {rest[4:]}")
+        if baseline is None:
+            continue
+        cells = []
+        for name, key, stat in RATIO_METRICS:
+            a, b = smc["metrics"].get(key), baseline["metrics"].get(key)
+            ok = a is not None and b is not None and a[stat] is not None and b[stat]
+            cells.append(f"{name} {a[stat] / b[stat]:.2f}×" if ok else f"{name} —")
+        lines.append(f"  {group}: {rest[4:]}: " + ", ".join(cells))
+    return ["SMC ÷ baseline (the paper: ≤ 0.6× on MAE θ and on the max distance):", *lines] if lines else []

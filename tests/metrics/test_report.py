@@ -12,7 +12,7 @@ from retrace.core.metrics import Commands, MetricsConfig, Trajectory, aggregate,
 from retrace.core.metrics.planner_quality import PlannerFrames
 from retrace.core.metrics.report import GOAL_LAST_KEYFRAME, GOAL_LAST_TEACH_SAMPLE
 from retrace.core.metrics.window import END_STATIONARY, START_REFERENCE
-from retrace.demo.table import format_table
+from retrace.demo.table import format_table, ratio_lines
 from tests.metrics.routes import polyline_trajectory, u_turn_points
 
 SPEED_MPS = 0.3
@@ -220,18 +220,27 @@ def test_aggregate_table_and_json(good_report) -> None:
 
     table = format_table([("SMC", aggregate([good_report])), ("both", summary)])
     lines = table.splitlines()
-    assert "MAE x (m)" in lines[0] and "(i) cross-track" in lines[0] and "(ii) ref." in lines[0]
-    assert "(iii) keyframe" in lines[0]
+    header = [c.strip() for c in lines[0].strip("|").split("|")]
+    assert header[2].startswith("dist. (i) to path") and header[3].startswith("dist. (i) max")  # reading (i) leads
+    assert "MAE x (m)" in header and "dist. (ii) ref. (m)" in header and "dist. (iii) keyframe (m)" in header
     smc = [c.strip() for c in lines[2].strip("|").split("|")]
     assert smc[0] == "SMC" and smc[1] == "1"
-    assert smc[2] == f"{good_report.tracking.mae_x_m:.3f}±{good_report.tracking.std_abs_x_m:.3f}"
-    assert smc[5] == f"{good_report.cross_track.time.mean_abs:.3f}"
-    assert smc[6] == f"{good_report.tracking.ref_distance_mean_m:.3f}"
+    assert smc[2] == f"{good_report.cross_track.time.mean_abs * 100:.2f}"
+    assert smc[5] == f"{good_report.tracking.mae_x_m:.3f}±{good_report.tracking.std_abs_x_m:.3f}"
+    assert smc[7] == f"{good_report.tracking.ref_distance_mean_m:.3f}"
     assert smc[-1] == "Stable" and smc[-2].startswith("1/1")
     both = [c.strip() for c in lines[3].strip("|").split("|")]
     assert both[-1] == "Unstable (1/2)"
-    assert both[8] == f"{bad.cross_track.time.max_abs:.3f}"  # worst run's max
+    assert both[3] == f"{bad.cross_track.time.max_abs * 100:.1f}"  # worst run's max
     assert any("−0.5/+2.0 m" in line for line in lines)
+    smc_row, baseline_row = aggregate([good_report]), summary
+    ratios = ratio_lines([("main: smc indoor 0.35 m/s", smc_row), ("main: baseline indoor 0.35 m/s", baseline_row),
+                          ("main: smc wet-grass 0.6 m/s", smc_row)])  # no baseline for it: no line
+    expected = good_report.cross_track.time.mean_abs / summary["metrics"]["cross_track_mean_m"]["mean"]
+    assert ratios[1] == (f"  main: indoor 0.35 m/s: dist. (i) mean {expected:.2f}×, MAE θ "
+                         f"{good_report.tracking.mae_yaw_deg / summary['metrics']['mae_yaw_deg']['mean']:.2f}×, "
+                         f"dist. (i) max {good_report.cross_track.time.max_abs / bad.cross_track.time.max_abs:.2f}×")
+    assert len(ratios) == 2
 
 
 def test_config_reaches_every_part() -> None:
