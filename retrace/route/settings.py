@@ -13,6 +13,8 @@ from pathlib import Path
 from retrace import messages
 from retrace.core.planner_config import ConfigError, PlannerConfig, from_mapping
 from retrace.route.format import Route
+from retrace.runtime.arguments import ArgumentParser
+from retrace.runtime.process import add_process_arguments
 
 
 def load_toml(path: str | Path, base: PlannerConfig | None = None) -> PlannerConfig:
@@ -27,6 +29,19 @@ def load_toml(path: str | Path, base: PlannerConfig | None = None) -> PlannerCon
     if not isinstance(table, dict):
         raise ConfigError(f"{path}: [planner] must be a table")
     return from_mapping(table, base)
+
+
+def planner_parser(command: str, description: str, route_help: str, flag: str, flag_help: str
+                   ) -> argparse.ArgumentParser:
+    """The options of ``retrace teach`` or ``retrace repeat``: the route folder, one flag of the
+    command's own, the planner's settings and the process options."""
+    parser = ArgumentParser(prog=f"retrace {command}", description=description,
+                            formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("route", help=route_help)
+    parser.add_argument(flag, action="store_true", help=flag_help)
+    add_config_arguments(parser)
+    add_process_arguments(parser, default_name="planner")
+    return parser
 
 
 def add_config_arguments(parser: argparse.ArgumentParser) -> None:

@@ -35,6 +35,17 @@ def teach_route(path, spacing_m=0.1, skip=0):
     return path
 
 
+def live_planner(processes, bus, tmp_path):
+    """A taught route, a live planner on it and a recorder of its inputs and outputs, both up."""
+    route = teach_route(tmp_path / "route")
+    out = tmp_path / "repeat.mcap"
+    recorder = processes.start("record", "odom", "camera/image", "planner/**", "-o", str(out))
+    planner = processes.start("repeat", str(route), "--name", "live")
+    assert wait_for(lambda: process_state(bus, "record") == "recording", 20), processes.log_of(recorder)
+    assert wait_for(lambda: process_state(bus, "planner") not in (None, "starting"), 30), processes.log_of(planner)
+    return route, out, recorder, planner
+
+
 def check_counts(log: str) -> dict[str, int]:
     """Totals of the ``check KEY: N compared, N differ, …`` lines of ``replay --check``."""
     totals = dict.fromkeys(("compared", "differ", "missing", "extra", "undecodable", "lost", "unrecorded"), 0)
@@ -49,12 +60,7 @@ def check_counts(log: str) -> dict[str, int]:
 def test_replay_into_planner_recomputes_the_recorded_outputs(processes, bus, bus_env, tmp_path):
     """A live repeat, fed while two CPU hogs compete for the machine; `retrace replay --check`
     starts the planner the recording names and recomputes every output exactly."""
-    route = teach_route(tmp_path / "route")
-    out = tmp_path / "repeat.mcap"
-    recorder = processes.start("record", "odom", "camera/image", "planner/**", "-o", str(out))
-    planner = processes.start("repeat", str(route), "--name", "live")
-    assert wait_for(lambda: process_state(bus, "record") == "recording", 20), processes.log_of(recorder)
-    assert wait_for(lambda: process_state(bus, "planner") not in (None, "starting"), 30), processes.log_of(planner)
+    _route, out, recorder, planner = live_planner(processes, bus, tmp_path)
     with cpu_hogs(2):  # every 4th frame is late (stamped 0.3 s before it is sent): taken late, recorded so
         subprocess.run([sys.executable, FEED, "--seconds", "3", "--late-every", "4"], env={**os.environ, **bus_env},
                        check=True, timeout=60)
@@ -100,12 +106,7 @@ def test_replay_into_planner_recomputes_the_recorded_outputs(processes, bus, bus
 
 
 def test_a_recording_whose_route_moved_or_changed_is_refused_with_a_reason(processes, bus, tmp_path):
-    route = teach_route(tmp_path / "route")
-    out = tmp_path / "repeat.mcap"
-    recorder = processes.start("record", "odom", "camera/image", "planner/**", "-o", str(out))
-    planner = processes.start("repeat", str(route), "--name", "live")
-    assert wait_for(lambda: process_state(bus, "record") == "recording", 20), processes.log_of(recorder)
-    assert wait_for(lambda: process_state(bus, "planner") not in (None, "starting"), 30), processes.log_of(planner)
+    route, out, recorder, planner = live_planner(processes, bus, tmp_path)
     time.sleep(2.5)  # a planner/setup message is recorded
     for proc, sig in ((planner, signal.SIGTERM), (recorder, signal.SIGINT)):
         proc.send_signal(sig)

@@ -21,6 +21,14 @@ from tests.recording.test_files import T0, frame, odom
 pytestmark = pytest.mark.slow
 
 
+def odometry_recording(path, count: int) -> None:
+    """``count`` odometry messages at 50 Hz from T0."""
+    w = RecordingWriter(path, fsync=False)
+    for i in range(count):
+        w.add("retrace/r1/odom", odom(i + 1, T0 + i * 20_000_000), T0 + i * 20_000_000)
+    w.close()
+
+
 def test_damaged_recording_replays_the_readable_rest(processes, bus, tmp_path):
     path = tmp_path / "damaged.mcap"
     w = RecordingWriter(path, chunk_bytes=2048, fsync=False)
@@ -71,10 +79,7 @@ def test_window_key_filter_and_rate(processes, bus, tmp_path):
 
 def test_pause_step_resume_over_the_control_service(processes, bus, bus_env, tmp_path):
     path = tmp_path / "run.mcap"
-    w = RecordingWriter(path, fsync=False)
-    for i in range(50):
-        w.add("retrace/r1/odom", odom(i + 1, T0 + i * 20_000_000), T0 + i * 20_000_000)
-    w.close()
+    odometry_recording(path, 50)
     collector = Collector(bus, bus.keys.all_data)
     replay = processes.start("replay", str(path), "--start-paused")
     assert wait_for(lambda: process_state(bus, "replay") == "playing", 20), processes.log_of(replay)
@@ -124,10 +129,7 @@ def test_loop_starts_over_until_stopped(processes, bus, tmp_path):
     import signal
 
     path = tmp_path / "short.mcap"
-    w = RecordingWriter(path, fsync=False)
-    for i in range(10):
-        w.add("retrace/r1/odom", odom(i + 1, T0 + i * 20_000_000), T0 + i * 20_000_000)
-    w.close()
+    odometry_recording(path, 10)
     collector = Collector(bus, bus.keys.all_data)
     replay = processes.start("replay", str(path), "--loop", "--rate", "4")
     assert wait_for(lambda: collector.count() >= 25, 20), processes.log_of(replay)

@@ -44,12 +44,16 @@ def error_stats(errors: ArrayLike) -> ErrorStats:
     )
 
 
+def _weighted(values: ArrayLike, weights: ArrayLike, what: str) -> tuple[np.ndarray, np.ndarray]:
+    v, w = np.asarray(values, dtype=float), np.asarray(weights, dtype=float)
+    if v.shape != w.shape:
+        raise ValueError(f"{what} and weights must have the same shape")
+    return v, w
+
+
 def weighted_percentile(values: ArrayLike, weights: ArrayLike, q: float) -> float:
     """Inverted-CDF percentile: the first sorted value whose cumulative weight ≥ q/100·ΣW."""
-    v = np.asarray(values, dtype=float)
-    w = np.asarray(weights, dtype=float)
-    if v.shape != w.shape:
-        raise ValueError("values and weights must have the same shape")
+    v, w = _weighted(values, weights, "values")
     total = w.sum()
     if v.size == 0 or not total > 0.0:
         return NAN
@@ -61,10 +65,7 @@ def weighted_percentile(values: ArrayLike, weights: ArrayLike, q: float) -> floa
 
 def weighted_error_stats(errors: ArrayLike, weights: ArrayLike) -> ErrorStats:
     """Weighted statistics (arc-length averaging); max is over samples of positive weight."""
-    e = np.asarray(errors, dtype=float)
-    w = np.asarray(weights, dtype=float)
-    if e.shape != w.shape:
-        raise ValueError("errors and weights must have the same shape")
+    e, w = _weighted(errors, weights, "errors")
     total = w.sum()
     if e.size == 0 or not total > 0.0:
         return EMPTY_STATS

@@ -372,7 +372,17 @@ class JackalDriver:
             vx, omega = self.limiter.vx_mps, self.limiter.omega_radps
         else:
             vx, omega = self.limiter.step(out.vx_mps, out.omega_radps, dt)
-        left, right = wheel_targets(vx, omega)
+        self._write_wheels(vx, omega)
+        # the wall schedule keeps its phase unless it fell behind by a whole period
+        if now - self._last_drive_wall_s < 2 * self.period_s:
+            self._last_drive_wall_s += self.period_s
+        else:
+            self._last_drive_wall_s = now
+        self._last_drive_clock_s = clock
+
+    def _write_wheels(self, vx_mps: float, omega_radps: float) -> None:
+        """One drive frame to the MCU: the wheel speeds of (vx, ω), zero if either is not finite."""
+        left, right = wheel_targets(vx_mps, omega_radps)
         if not (math.isfinite(left) and math.isfinite(right)):  # cannot happen; never let it through
             left = right = 0.0
         if self.port is not None:
@@ -380,12 +390,6 @@ class JackalDriver:
             if frame is not None:
                 self._write_all([frame])
                 self.counters.add("drive_frames")
-        # the wall schedule keeps its phase unless it fell behind by a whole period
-        if now - self._last_drive_wall_s < 2 * self.period_s:
-            self._last_drive_wall_s += self.period_s
-        else:
-            self._last_drive_wall_s = now
-        self._last_drive_clock_s = clock
 
     def _drive_fresh_command(self, now: float) -> None:
         """Sim time: write the newest accepted command at once, the limiter stepped by the time
@@ -404,14 +408,7 @@ class JackalDriver:
         else:
             dt = self.period_s if previous is None else (command.stamp_ns - previous) * 1e-9
             vx, omega = self.limiter.step(command.vx_mps, command.omega_radps, dt if dt > 0 else self.period_s)
-        left, right = wheel_targets(vx, omega)
-        if not (math.isfinite(left) and math.isfinite(right)):
-            left = right = 0.0
-        if self.port is not None:
-            frame = self.session.drive_frame(left, right)
-            if frame is not None:
-                self._write_all([frame])
-                self.counters.add("drive_frames")
+        self._write_wheels(vx, omega)
         self._last_drive_clock_s = self.clock_s()
         self.pace.update(handled_ns=command.stamp_ns)
 

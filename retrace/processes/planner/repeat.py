@@ -34,13 +34,11 @@ from retrace.core.localisation.input_order import Frame, Odometry
 from retrace.core.planner_config import CameraSettings, ConfigError
 from retrace.route.bank import normalise_frame, prepare_route
 from retrace.route.format import RouteError, load_route
-from retrace.route.settings import add_config_arguments, config_from_args, setup_message
-from retrace.runtime.arguments import ArgumentParser
+from retrace.route.settings import config_from_args, planner_parser, setup_message
 from retrace.runtime.help_text import plain
 from retrace.runtime.inputs import fifo
 from retrace.runtime.node import InputSpec, Node, NodeSpec, OutputSpec
 from retrace.runtime.pace import PaceReporter
-from retrace.runtime.process import add_process_arguments
 
 #: Odometry messages kept while the loop is busy (50 Hz × 20 s).
 ODOM_QUEUE = 1000
@@ -56,13 +54,8 @@ INFO_PERIOD_S = 0.5
 
 def build_parser() -> argparse.ArgumentParser:
     """Options of ``retrace repeat``."""
-    parser = ArgumentParser(prog="retrace repeat", description=plain(__doc__),
-                            formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("route", help="route folder made by `retrace teach`")
-    parser.add_argument("--loop", action="store_true", help="start again at keyframe 0 at the end")
-    add_config_arguments(parser)
-    add_process_arguments(parser, default_name="planner")
-    return parser
+    return planner_parser("repeat", plain(__doc__), "route folder made by `retrace teach`",
+                          "--loop", "start again at keyframe 0 at the end")
 
 
 SPEC = NodeSpec(

@@ -23,24 +23,17 @@ from retrace.core.localisation.se2 import Pose
 from retrace.core.planner_config import ConfigError, PlannerConfig
 from retrace.processes.planner.repeat import FRAME_QUEUE, ODOM_QUEUE
 from retrace.route.format import RouteError, RouteWriter
-from retrace.route.settings import add_config_arguments, config_from_args
-from retrace.runtime.arguments import ArgumentParser
+from retrace.route.settings import config_from_args, planner_parser
 from retrace.runtime.help_text import plain
 from retrace.runtime.inputs import fifo
 from retrace.runtime.node import InputSpec, Node, NodeSpec, OutputSpec
 from retrace.runtime.pace import PaceReporter
-from retrace.runtime.process import add_process_arguments
 
 
 def build_parser() -> argparse.ArgumentParser:
     """Options of ``retrace teach``."""
-    parser = ArgumentParser(prog="retrace teach", description=plain(__doc__),
-                            formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("route", help="route folder to create")
-    parser.add_argument("--overwrite", action="store_true", help="replace an existing route folder")
-    add_config_arguments(parser)
-    add_process_arguments(parser, default_name="planner")
-    return parser
+    return planner_parser("teach", plain(__doc__), "route folder to create",
+                          "--overwrite", "replace an existing route folder")
 
 
 SPEC = NodeSpec(
