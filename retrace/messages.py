@@ -13,9 +13,11 @@ Evolution: adding a field with a default keeps ``v``; renaming or changing meani
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import types
 import typing
+from collections.abc import Callable
 from typing import Any, ClassVar, TypeVar
 
 import msgpack
@@ -66,6 +68,14 @@ class Message:
             cls._FIELDS_RESOLVED = tuple(spec)  # type: ignore[attr-defined]
         return cls._FIELDS_RESOLVED  # type: ignore[attr-defined]
 
+    @classmethod
+    def field_checks(cls) -> tuple[tuple[str, Callable[[str, Any], Any], bool], ...]:
+        """(name, validator, required) for every field, built once per class."""
+        if "_CHECKS" not in cls.__dict__:
+            cls._CHECKS = tuple((name, _checker(tp), required)  # type: ignore[attr-defined]
+                                for name, tp, required in cls.fields_spec())
+        return cls._CHECKS  # type: ignore[attr-defined]
+
     def check(self) -> None:
         """Raise MessageError if fields are individually valid but inconsistent (override)."""
 
@@ -76,65 +86,99 @@ class Message:
 
 def _check_value(name: str, tp: Any, value: Any) -> Any:
     """Validate one field against its annotation; return the value normalised (lists → tuples)."""
+    return _checker(tp)(name, value)
+
+
+def _type_error(name: str, expected: str, value: Any) -> MessageError:
+    return MessageError(f"field {name!r}: expected {expected}, got {type(value).__name__}")
+
+
+def _check_float(name: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise _type_error(name, "a number", value)
+    value = float(value)
+    if not math.isfinite(value):
+        raise MessageError(f"field {name!r}: {value} is not finite")
+    return value
+
+
+def _check_int(name: str, value: Any) -> int:
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise _type_error(name, "an integer", value)
+    return value
+
+
+def _check_bool(name: str, value: Any) -> bool:
+    if not isinstance(value, bool):
+        raise _type_error(name, "a boolean", value)
+    return value
+
+
+def _check_str(name: str, value: Any) -> str:
+    if not isinstance(value, str):
+        raise _type_error(name, "a string", value)
+    return value
+
+
+def _check_bytes(name: str, value: Any) -> bytes:
+    if isinstance(value, (bytearray, memoryview)):
+        value = bytes(value)
+    if not isinstance(value, bytes):
+        raise _type_error(name, "bytes", value)
+    return value
+
+
+_SCALAR_CHECKERS: dict[Any, Callable[[str, Any], Any]] = {
+    float: _check_float, int: _check_int, bool: _check_bool, str: _check_str, bytes: _check_bytes,
+}
+
+
+@functools.cache
+def _checker(tp: Any) -> Callable[[str, Any], Any]:
+    """The validator of one annotation, built once per type (decoding is on every message's path)."""
+    if tp in _SCALAR_CHECKERS:
+        return _SCALAR_CHECKERS[tp]
     origin = typing.get_origin(tp)
-    if tp is float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise MessageError(f"field {name!r}: expected a number, got {type(value).__name__}")
-        value = float(value)
-        if not math.isfinite(value):
-            raise MessageError(f"field {name!r}: {value} is not finite")
-        return value
-    if tp is int:
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise MessageError(f"field {name!r}: expected an integer, got {type(value).__name__}")
-        return value
-    if tp is bool:
-        if not isinstance(value, bool):
-            raise MessageError(f"field {name!r}: expected a boolean, got {type(value).__name__}")
-        return value
-    if tp is str:
-        if not isinstance(value, str):
-            raise MessageError(f"field {name!r}: expected a string, got {type(value).__name__}")
-        return value
-    if tp is bytes:
-        if isinstance(value, (bytearray, memoryview)):
-            value = bytes(value)
-        if not isinstance(value, bytes):
-            raise MessageError(f"field {name!r}: expected bytes, got {type(value).__name__}")
-        return value
     if origin is tuple:
         (item_tp, _ellipsis) = typing.get_args(tp)
-        if not isinstance(value, (list, tuple)):
-            raise MessageError(f"field {name!r}: expected a list, got {type(value).__name__}")
-        return tuple(_check_value(f"{name}[{i}]", item_tp, v) for i, v in enumerate(value))
+        item = _checker(item_tp)
+
+        def check_tuple(name: str, value: Any) -> tuple:
+            if not isinstance(value, (list, tuple)):
+                raise _type_error(name, "a list", value)
+            return tuple(item(f"{name}[{i}]", v) for i, v in enumerate(value))
+        return check_tuple
     if origin is dict:
-        key_tp, val_tp = typing.get_args(tp)
-        if not isinstance(value, dict):
-            raise MessageError(f"field {name!r}: expected a map, got {type(value).__name__}")
-        return {
-            _check_value(f"{name} key", key_tp, k): _check_value(f"{name}[{k!r}]", val_tp, v)
-            for k, v in value.items()
-        }
+        key_check, value_check = (_checker(t) for t in typing.get_args(tp))
+
+        def check_dict(name: str, value: Any) -> dict:
+            if not isinstance(value, dict):
+                raise _type_error(name, "a map", value)
+            return {key_check(f"{name} key", k): value_check(f"{name}[{k!r}]", v) for k, v in value.items()}
+        return check_dict
     if origin in (typing.Union, types.UnionType):
         options = typing.get_args(tp)
-        if value is None and type(None) in options:
-            return None
-        errors = []
-        for option in options:
-            if option is type(None):
-                continue
-            try:
-                return _check_value(name, option, value)
-            except MessageError as exc:
-                errors.append(str(exc))
-        raise MessageError(errors[0] if errors else f"field {name!r}: invalid value")
-    raise TypeError(f"unsupported field type {tp!r} for {name!r}")  # a programming error
+        optional = type(None) in options
+        checks = [_checker(option) for option in options if option is not type(None)]
+
+        def check_union(name: str, value: Any) -> Any:
+            if value is None and optional:
+                return None
+            errors = []
+            for check in checks:
+                try:
+                    return check(name, value)
+                except MessageError as exc:
+                    errors.append(str(exc))
+            raise MessageError(errors[0] if errors else f"field {name!r}: invalid value")
+        return check_union
+    raise TypeError(f"unsupported field type {tp!r}")  # a programming error
 
 
 def validate(message: M) -> M:
     """Check a message built in code against its schema (same rules as decode); return it."""
-    for name, tp, _ in message.fields_spec():
-        _check_value(name, tp, getattr(message, name))
+    for name, check, _ in message.field_checks():
+        check(name, getattr(message, name))
     message.check()
     return message
 
@@ -142,8 +186,8 @@ def validate(message: M) -> M:
 def encode(message: Message) -> bytes:
     """Message → msgpack bytes, envelope included. Refuses NaN/inf and oversize, like decode."""
     body: dict[str, Any] = {"type": message.SCHEMA, "v": message.VERSION}
-    for name, tp, _ in message.fields_spec():
-        body[name] = _check_value(name, tp, getattr(message, name))
+    for name, check, _ in message.field_checks():
+        body[name] = check(name, getattr(message, name))
     message.check()
     payload = msgpack.packb(body, use_bin_type=True)
     if len(payload) > message.MAX_BYTES:
@@ -168,13 +212,13 @@ def decode(cls: type[M], payload: bytes | bytearray | memoryview) -> M:
     if version != cls.VERSION:
         raise MessageError(f"{cls.SCHEMA}: schema version {version!r}, this build reads {cls.VERSION}")
     values: dict[str, Any] = {}
-    for name, tp, required in cls.fields_spec():
+    for name, check, required in cls.field_checks():
         if name not in body:
             if required:
                 raise MessageError(f"{cls.SCHEMA}: missing field {name!r}")
             continue
         try:
-            values[name] = _check_value(name, tp, body[name])
+            values[name] = check(name, body[name])
         except MessageError as exc:
             raise MessageError(f"{cls.SCHEMA}: {exc}") from None
     message = cls(**values)
