@@ -45,7 +45,8 @@ def build_parser() -> argparse.ArgumentParser:
                          help="commanded speed, m/s (default 0.35)")
     parser.add_argument("--reevaluate", default=None, metavar="OUT",
                         help="run nothing: evaluate the recordings of the sweep in OUT again (after a "
-                             "metrics change); rewrites OUT/eval.json and OUT/eval.png")
+                             "metrics change); rewrites OUT/eval.json and OUT/eval.png. A sweep that was "
+                             "interrupted (no eval.json) gives the runs it finished, with --seeds naming its sweep")
     return parser
 
 
@@ -59,7 +60,12 @@ def main(argv: list[str] | None = None) -> int:
     def progress(line: str) -> None:
         print(f"[{time.monotonic() - t0:7.1f} s] {line}", file=sys.stderr, flush=True)
 
-    if args.reevaluate:
+    if args.reevaluate and not (out / "eval.json").exists() and out.is_dir():
+        # an interrupted sweep: its cases are the ones --seeds gives; those it did not reach are "not run"
+        cases = paper_cases(args.seeds, sensitivity=not args.no_sensitivity)
+        progress(f"{out} has no eval.json (an interrupted sweep): its runs of the sweep over seeds "
+                 f"{' '.join(map(str, args.seeds))} evaluated, the others listed as not run")
+    elif args.reevaluate:
         try:
             cases = cases_of(out / "eval.json")
         except (OSError, ValueError, KeyError, TypeError) as exc:

@@ -141,6 +141,9 @@ def run_sweep(cases: list[EvalCase], out_dir: Path, rate: float, route: str,
         opts = DemoOptions(terrain=case.terrain, speed_mps=case.speed_mps, controller=case.controller, rate=rate,
                            seed=case.seed, route=route, run_dir=teach_dir, planner_args=case.planner_args,
                            teach_args=case.teach_args)
+        if reevaluate and key not in taught and not (teach_dir / "route").is_dir():
+            runs.append({"case": dataclasses.asdict(case), "label": case.label, "not_run": True})
+            continue  # an interrupted sweep that never taught this route
         if key not in taught:
             if not reevaluate:
                 progress(f"[{i + 1}/{len(cases)}] teaching {case.terrain} seed {case.seed} {' '.join(case.teach_args)}")
@@ -149,6 +152,9 @@ def run_sweep(cases: list[EvalCase], out_dir: Path, rate: float, route: str,
             taught[key] = (teach_dir, [k.stamp_ns for k in load_route(teach_dir / "route").keyframes])
         teach_dir, stamps = taught[key]
         case_dir = out_dir / case.slug
+        if reevaluate and not case_dir.is_dir():
+            runs.append({"case": dataclasses.asdict(case), "label": case.label, "not_run": True})
+            continue  # an interrupted sweep that did not reach this run
         case_dir.mkdir(parents=True, exist_ok=True)
         opts = dataclasses.replace(opts, run_dir=case_dir)
         progress(f"[{i + 1}/{len(cases)}] {'evaluating' if reevaluate else 'repeating'} {case.label} seed {case.seed}")
@@ -180,6 +186,11 @@ def run_sweep(cases: list[EvalCase], out_dir: Path, rate: float, route: str,
     rows = [(label, aggregate(rs)) for label, rs in reports.items()]
     figure = sweep_figure(out_dir / "eval.png", rows) if rows else None
     table = "\n".join([format_table(rows), *ratio_lines(rows)]) if rows else "(no completed runs)"
+    not_run = [run for run in runs if run.get("not_run")]
+    if not_run:
+        table += (f"\nNot run (the sweep was interrupted): {len(not_run)} of {len(runs)} runs, "
+                  f"{len({run['label'] for run in not_run})} rows ({not_run[0]['label']} seed "
+                  f"{not_run[0]['case']['seed']} onwards)")
     return {"rows": rows, "runs": runs, "table": table + "\n" + health_lines(runs),
             "figure": None if figure is None else str(figure)}
 

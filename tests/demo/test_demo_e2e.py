@@ -71,6 +71,15 @@ def test_demo_short_route(tmp_path: Path) -> None:
     assert again.returncode == 0, again.stderr[-3000:]
     rerun = json.loads((sweep / "eval.json").read_text())["runs"][0]
     assert rerun["succeeded"] and rerun["scalars"]["cross_track_mean_m"] == pytest.approx(run["cross_track_mean_m"])
+    # An interrupted sweep (no eval.json) gives the runs it finished; the ones it never reached are "not run".
+    (sweep / "eval.json").unlink()
+    partial = subprocess.run([sys.executable, "-m", "retrace", "eval", "--reevaluate", str(sweep), "--seeds", "1",
+                              "--no-sensitivity"], capture_output=True, text=True, timeout=300, cwd=ROOT)
+    assert partial.returncode == 0, partial.stderr[-3000:]
+    runs = json.loads((sweep / "eval.json").read_text())["runs"]
+    assert runs[0]["scalars"]["cross_track_mean_m"] == pytest.approx(run["cross_track_mean_m"])
+    assert len(runs) == 12 and all(r.get("not_run") for r in runs[1:])
+    assert "Not run (the sweep was interrupted): 11 of 12 runs" in partial.stdout
 
     # `retrace eval --compare` pairs B with A seed by seed: the same recording as both A and B
     # differs by exactly zero, and the table and the JSON say so.
