@@ -84,7 +84,7 @@ def test_a_repeat_does_not_depend_on_the_rate_the_load_or_a_flood(tmp_path: Path
     print(f"flood: {flood} messages recorded on cmd_vel/flood; clock jumps held {flooded.clock_jumps_held}, "
           f"inputs dropped {flooded.inputs_dropped}")
     assert flood > 10_000  # the flood was there (the recorder took it) and changed nothing above
-    assert flooded.clock_jumps_held >= 5  # every process on sim time ignored the absurd clock
+    assert flooded.clock_jumps_held >= flooded.processes  # the processes on sim time ignored the absurd clocks
 
     # the loaded run's recording replays into the planner with no difference
     check = subprocess.run([sys.executable, "-m", "retrace", "replay", str(runs["loaded"].recording), "--check"],

@@ -147,7 +147,7 @@ def test_replay_exits(signum: int, bus_env, tmp_path: Path) -> None:
                                  "--wait-timeout", "0"], env=env, cwd=ROOT, stdout=out, stderr=subprocess.STDOUT)
     try:
         # once it is up (its signal handlers installed) and playing
-        assert wait_for(lambda: b"up as replayer" in log.read_bytes(), 30), log.read_text()
+        assert wait_for(lambda: b"up as replay/" in log.read_bytes(), 30), log.read_text()
         time.sleep(0.3)
         proc.send_signal(signum)
         time.sleep(SECOND_SIGNAL_AFTER_S)

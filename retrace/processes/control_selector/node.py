@@ -107,7 +107,11 @@ class Selector:
     # ------------------------------------------------------------------ bus callbacks
     def on_command(self, message: messages.VelocityCommand, key: str) -> None:
         name = key.rsplit("/", 1)[-1]
-        problem = stamp_problem(message.stamp_ns, self.runtime.now_ns(), self.max_age_ns, self.max_ahead_ns)
+        now_ns = self.runtime.now_ns()
+        if self.runtime.sim_time and now_ns == 0:  # no sim clock yet: nothing to judge it by
+            self.runtime.counters.add("commands_before_clock")
+            return
+        problem = stamp_problem(message.stamp_ns, now_ns, self.max_age_ns, self.max_ahead_ns)
         if problem is not None:
             counter, why = problem
             self.runtime.counters.add(f"{counter}_commands_refused")

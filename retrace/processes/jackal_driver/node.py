@@ -176,6 +176,9 @@ class JackalDriver:
     def on_command(self, command: messages.VelocityCommand) -> None:
         wall = time.monotonic()
         now_ns = self.runtime.now_ns()
+        if self.sim_time and now_ns == 0:  # no sim clock yet: nothing to judge it by, and nothing drives
+            self.counters.add("commands_before_clock")
+            return
         problem = stamp_problem(command.stamp_ns, now_ns, self.max_age_ns, self.max_ahead_ns)
         if problem is not None:
             counter, why = problem
