@@ -229,6 +229,21 @@ def decode(cls: type[M], payload: bytes | bytearray | memoryview) -> M:
     return message
 
 
+def peek_envelope(payload: bytes | bytearray | memoryview) -> tuple[int, int] | None:
+    """``(seq, stamp_ns)`` of a payload without validating the rest; None if it has none (cheap:
+    for matching outputs to inputs, not for trusting them)."""
+    try:
+        body = msgpack.unpackb(payload, raw=False)
+    except Exception:
+        return None
+    if not isinstance(body, dict):
+        return None
+    seq, stamp = body.get("seq"), body.get("stamp_ns")
+    if type(seq) is not int or type(stamp) is not int:
+        return None
+    return seq, stamp
+
+
 def peek_type(payload: bytes | bytearray | memoryview) -> str | None:
     """The ``type`` of a payload without validating it (for recorders, echo); None if unreadable."""
     try:

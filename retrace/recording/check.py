@@ -148,54 +148,68 @@ def field_differences(expected: messages.Message, actual: messages.Message, tole
             if name not in IGNORED_FIELDS and not _equal(a[name], b[name], tolerance)]
 
 
-def _decoded(items: Iterable[bytes], key: str, diffs: list[Difference]) -> list[messages.Message]:
+def _enveloped(items: Iterable[bytes], key: str, diffs: list[Difference]) -> list[tuple[int, int, bytes]]:
+    """(seq, stamp, payload) of each output; one without an envelope is undecodable."""
     out = []
     for payload in items:
-        try:
-            out.append(messages.decode_any(payload))
-        except messages.MessageError as exc:
-            diffs.append(Difference(key, 0, "undecodable", str(exc)))
+        envelope = messages.peek_envelope(payload)
+        if envelope is None:
+            diffs.append(Difference(key, 0, "undecodable", "no seq and stamp_ns"))
+        else:
+            out.append((*envelope, payload))
     return out
+
+
+def _changes(key: str, stamp_ns: int, recorded: bytes, recomputed: bytes, tolerance: float) -> Difference | None:
+    """The difference between two outputs answering one input (None: the same)."""
+    if recorded == recomputed:  # the same bytes: the same message, seq included (most of a run)
+        return None
+    try:
+        changed = field_differences(messages.decode_any(recorded), messages.decode_any(recomputed), tolerance)
+    except messages.MessageError as exc:
+        return Difference(key, stamp_ns, "undecodable", str(exc))
+    return Difference(key, stamp_ns, "differs", "; ".join(changed)[:500]) if changed else None
 
 
 def compare_outputs(
     expected: dict[str, list[bytes]], actual: dict[str, list[bytes]], tolerance: float = 0.0
 ) -> CheckReport:
-    """Compare recorded (``expected``) and recomputed (``actual``) payloads, per key."""
+    """Compare recorded (``expected``) and recomputed (``actual``) payloads, per key: matched by
+    the stamp of the input they answer, then equal bytes or equal fields (``seq`` aside)."""
     diffs: list[Difference] = []
     compared: dict[str, int] = {}
     lost: dict[str, int] = {}
     unrecorded: dict[str, int] = {}
     after_end: dict[str, int] = {}
     for key in sorted(set(expected) | set(actual)):
-        want = _decoded(expected.get(key, []), key, diffs)
-        got = _decoded(actual.get(key, []), key, diffs)
+        want = _enveloped(expected.get(key, []), key, diffs)
+        got = _enveloped(actual.get(key, []), key, diffs)
         if want:  # the live planner stopped after its last recorded output: later ones are not compared
-            last = max(m.stamp_ns for m in want)
-            after_end[key] = sum(1 for m in got if m.stamp_ns > last)
-            got = [m for m in got if m.stamp_ns <= last]
-        lost[key], unrecorded[key] = _gaps(got), _gaps(want)
-        got_by_stamp: dict[int, list[messages.Message]] = defaultdict(list)
-        for m in got:
-            got_by_stamp[m.stamp_ns].append(m)
+            last = max(stamp for _, stamp, _ in want)
+            after_end[key] = sum(1 for _, stamp, _ in got if stamp > last)
+            got = [g for g in got if g[1] <= last]
+        lost[key], unrecorded[key] = _gaps([seq for seq, _, _ in got]), _gaps([seq for seq, _, _ in want])
+        got_by_stamp: dict[int, list[bytes]] = defaultdict(list)
+        for _, stamp, payload in got:
+            got_by_stamp[stamp].append(payload)
         n = 0
-        for m in want:
-            candidates = got_by_stamp.get(m.stamp_ns)
+        for _, stamp, payload in want:
+            candidates = got_by_stamp.get(stamp)
             if not candidates:
-                diffs.append(Difference(key, m.stamp_ns, "missing"))
+                diffs.append(Difference(key, stamp, "missing"))
                 continue
             other = candidates.pop(0)
             n += 1
-            changed = field_differences(m, other, tolerance)
-            if changed:
-                diffs.append(Difference(key, m.stamp_ns, "differs", "; ".join(changed)[:500]))
+            difference = _changes(key, stamp, payload, other, tolerance)
+            if difference is not None:
+                diffs.append(difference)
         for stamp, rest in sorted(got_by_stamp.items()):
             diffs.extend(Difference(key, stamp, "extra") for _ in rest)
         compared[key] = n
     return CheckReport(compared, tuple(diffs), lost, unrecorded, after_end)
 
 
-def _gaps(outputs: list[messages.Message]) -> int:
+def _gaps(seqs_received: list[int]) -> int:
     """Outputs missing from a run of sequence numbers (published, never received)."""
-    seqs = {m.seq for m in outputs}
+    seqs = set(seqs_received)
     return max(seqs) - min(seqs) + 1 - len(seqs) if seqs else 0

@@ -329,10 +329,8 @@ class Replayer:
                 self.expected_by_stamp[(rel, m.publish_time_ns)] += 1
 
         def on_output(key: str, payload: bytes, _encoding: str) -> None:
-            try:
-                envelope_stamp = messages.decode_any(payload).stamp_ns
-            except messages.MessageError:
-                envelope_stamp = 0
+            envelope = messages.peek_envelope(payload)  # decoded once, when compared; this thread must be quick
+            envelope_stamp = 0 if envelope is None else envelope[1]
             with self.cond:
                 rel = relative_key(key)
                 self.received[rel].append(payload)
