@@ -147,15 +147,10 @@ def replay_into_planner(workdir: Path, seconds: float) -> dict[str, float] | Non
         for proc in (recorder, live):
             proc.send_signal(signal.SIGINT)
             proc.wait(30)
-    fresh = subprocess.Popen([*py, "repeat", str(route), "--name", "replayed"], **quiet)
-    try:
-        t0 = time.monotonic()
-        check = subprocess.run([*py, "replay", str(out), "--check", "--wait-for", "odom", "--wait-for",
-                                "camera/image"], env=env, capture_output=True, text=True, cwd=ROOT, timeout=600)
-        total = time.monotonic() - t0
-    finally:
-        fresh.send_signal(signal.SIGINT)
-        fresh.wait(30)
+    t0 = time.monotonic()  # replay --check starts the planner the recording names, and stops it
+    check = subprocess.run([*py, "replay", str(out), "--check", "--planner", "start"], env=env, capture_output=True,
+                           text=True, cwd=ROOT, timeout=600)
+    total = time.monotonic() - t0
     from retrace.recording.summary import summarize
 
     span = summarize(out).duration_s
@@ -194,7 +189,7 @@ def main() -> int:
         if planner is None:
             print("replay into the planner: retrace repeat is not available")
         else:
-            print(f"replay --check into a fresh `retrace repeat` (160x120 mono8 corridor frames at 12.5 Hz, "
+            print(f"replay --check into the `retrace repeat` it starts (160x120 mono8 corridor frames at 12.5 Hz, "
                   f"50 Hz odometry): {planner['span_s']:.1f} s of recording in {planner['played_s']:.2f} s = "
                   f"{planner['speed_x']:.1f}x real time ({planner['total_s']:.1f} s with process start-up); "
                   f"{planner['result']} (exit {planner['rc']})")

@@ -59,7 +59,7 @@ DEFAULT_OUTPUTS = (keymod.PLANNER_REFERENCE, keymod.PLANNER_CORRECTION)
 CHECK_INPUTS = (keymod.ODOM, keymod.CAMERA_IMAGE)
 #: --check: frames whose outputs may still be outstanding when the next frame goes out (the
 #: planner queues 16 frames; a few in flight keep it busy without waiting on each round trip).
-LOCKSTEP_WINDOW = 4
+LOCKSTEP_WINDOW = 12
 #: --check: a frame's outputs are given up on (reported missing) once none came for this long.
 LOCKSTEP_QUIET_S = 0.1
 
