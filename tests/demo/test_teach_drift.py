@@ -1,5 +1,5 @@
 """The terrain calibration: the scripted teach drive's wheel-odometry drift over 44 m against the
-one drift Dall'Osto et al. measured with RTK ground truth (Section V-B): 0.502 m indoors and
+one drift Nourizadeh et al. measured with RTK ground truth (Section V-B): 0.502 m indoors and
 0.904 m on wet grass over their 44 m teach route."""
 
 from __future__ import annotations
