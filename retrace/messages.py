@@ -84,11 +84,6 @@ class Message:
         return {name: getattr(self, name) for name, _, _ in self.fields_spec()}
 
 
-def _check_value(name: str, tp: Any, value: Any) -> Any:
-    """Validate one field against its annotation; return the value normalised (lists → tuples)."""
-    return _checker(tp)(name, value)
-
-
 def _type_error(name: str, expected: str, value: Any) -> MessageError:
     return MessageError(f"field {name!r}: expected {expected}, got {type(value).__name__}")
 

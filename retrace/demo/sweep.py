@@ -142,7 +142,7 @@ def run_sweep(cases: list[EvalCase], out_dir: Path, rate: float, route: str,
                            seed=case.seed, route=route, run_dir=teach_dir, planner_args=case.planner_args,
                            teach_args=case.teach_args)
         if reevaluate and key not in taught and not (teach_dir / "route").is_dir():
-            runs.append({"case": dataclasses.asdict(case), "label": case.label, "not_run": True})
+            runs.append(_not_run(case))
             continue  # an interrupted sweep that never taught this route
         if key not in taught:
             if not reevaluate:
@@ -153,7 +153,7 @@ def run_sweep(cases: list[EvalCase], out_dir: Path, rate: float, route: str,
         teach_dir, stamps = taught[key]
         case_dir = out_dir / case.slug
         if reevaluate and not case_dir.is_dir():
-            runs.append({"case": dataclasses.asdict(case), "label": case.label, "not_run": True})
+            runs.append(_not_run(case))
             continue  # an interrupted sweep that did not reach this run
         case_dir.mkdir(parents=True, exist_ok=True)
         opts = dataclasses.replace(opts, run_dir=case_dir)
@@ -193,6 +193,11 @@ def run_sweep(cases: list[EvalCase], out_dir: Path, rate: float, route: str,
                   f"{not_run[0]['case']['seed']} onwards)")
     return {"rows": rows, "runs": runs, "table": table + "\n" + health_lines(runs),
             "figure": None if figure is None else str(figure)}
+
+
+def _not_run(case: EvalCase) -> dict[str, Any]:
+    """The entry of a run an interrupted sweep never reached."""
+    return {"case": dataclasses.asdict(case), "label": case.label, "not_run": True}
 
 
 def health_lines(runs: list[dict[str, Any]]) -> str:

@@ -269,8 +269,13 @@ def main(argv: list[str] | None = None) -> int:
         selector = Selector(node, args.fallback, args.input_timeout_s, args.initial, args.max_command_age_s,
                             args.max_command_ahead_s)
         streams: dict[str, Input[messages.VelocityCommand]] = {}
+        names_seen = -1  # selector.alive only grows: its size tells when a controller is new
 
         def listen_to_known() -> None:  # one latest-only queue per controller, declared on this thread
+            nonlocal names_seen
+            if len(selector.alive) == names_seen:
+                return
+            names_seen = len(selector.alive)
             for name in [*args.fallback, *([args.initial] if args.initial else []), *selector.known()]:
                 if name not in streams and len(streams) < MAX_CANDIDATES:
                     streams[name] = node.queue_of(keys.CMD_VEL + "/*", keys.controller_cmd_vel(name),
