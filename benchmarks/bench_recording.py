@@ -2,7 +2,7 @@
 odometry (and at a multiple of that load), then ``retrace replay --rate 0`` of the recording
 into a subscriber, and into the planner when ``retrace repeat`` is available.
 
-Run:  python benchmarks/bench_recording.py [--seconds 10] [--loads 1,2,3]
+Run:  python benchmarks/bench_recording.py [--seconds 10] [--loads 1,2,3] [--demo-recording RUN/repeat.mcap]
 Prints MB/s, messages/s and drops per load, and replay speed as a multiple of real time. All
 processes are real OS processes on a private rendezvous; numbers are for this machine now.
 """
@@ -13,12 +13,14 @@ import argparse
 import os
 import signal
 import socket
+import statistics
 import subprocess
 import sys
 import tempfile
 import threading
 import time
 from pathlib import Path
+from typing import Any
 
 ROOT = Path(__file__).resolve().parents[1]
 TRAFFIC = ROOT / "tests" / "recording" / "traffic.py"
@@ -118,8 +120,8 @@ def replay_into_subscriber(path: str, span_s: float) -> dict[str, float]:
     return {"wall_s": wall, "received": count[0], "speed_x": span_s / wall, "replayer": line}
 
 
-def replay_into_planner(workdir: Path, seconds: float) -> dict[str, float] | None:
-    """Record a live ``retrace repeat`` run fed for ``seconds``, then time ``replay --check``."""
+def replay_into_planner(workdir: Path, seconds: float, runs: int) -> dict[str, Any] | None:
+    """Record a live ``retrace repeat`` run fed for ``seconds``, then time ``replay --check`` ``runs`` times."""
     try:
         from retrace.core.planner_config import PlannerConfig
         from retrace.route.format import RouteWriter
@@ -147,25 +149,46 @@ def replay_into_planner(workdir: Path, seconds: float) -> dict[str, float] | Non
         for proc in (recorder, live):
             proc.send_signal(signal.SIGINT)
             proc.wait(30)
-    t0 = time.monotonic()  # replay --check starts the planner the recording names, and stops it
-    check = subprocess.run([*py, "replay", str(out), "--check", "--planner", "start"], env=env, capture_output=True,
-                           text=True, cwd=ROOT, timeout=600)
-    total = time.monotonic() - t0
     from retrace.recording.summary import summarize
 
-    span = summarize(out).duration_s
+    return {"span_s": summarize(out).duration_s, "checks": [time_check(out, env) for _ in range(runs)]}
+
+
+def time_check(recording: Path, env: dict[str, str]) -> dict[str, Any]:
+    """One ``replay --check`` of ``recording`` (it starts the planner the recording names, and stops it)."""
+    t0 = time.monotonic()
+    check = subprocess.run([sys.executable, "-m", "retrace", "replay", str(recording), "--check", "--planner",
+                            "start", "--no-progress"], env=env, capture_output=True, text=True, cwd=ROOT, timeout=600)
+    total = time.monotonic() - t0
     line = next((x for x in check.stderr.splitlines() if "real time" in x), "")
     played = float(line.split(" in ")[1].split(" s")[0]) if " in " in line else total
     timeouts = next((int(x.split()[1]) for x in check.stderr.splitlines() if "did not all come back" in x), 0)
-    return {"span_s": span, "played_s": played, "total_s": total, "speed_x": span / played, "timeouts": timeouts,
+    return {"played_s": played, "total_s": total, "line": line.removeprefix("retrace replay: "),
+            "timeouts": timeouts,
             "result": ([x for x in check.stderr.splitlines() if x.startswith("check: ")] or ["?"])[-1],
             "rc": check.returncode, "details": [x for x in check.stderr.splitlines() if x.startswith(("check", "  "))]}
+
+
+def print_checks(what: str, checks: list[dict[str, Any]]) -> None:
+    """Each check's speed line and result, then the median play time."""
+    print(what)
+    for c in checks:
+        print(f"  {c['line']} ({c['total_s']:.1f} s with process start-up); {c['result']} (exit {c['rc']})")
+        if c["timeouts"]:
+            print(f"  {c['timeouts']} frames' outputs did not all come back (dropped on the way)")
+        if c["rc"] != 0:
+            print("\n".join(c["details"][:12]))
+    print(f"  median of {len(checks)}: {statistics.median(c['played_s'] for c in checks):.2f} s")
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--seconds", type=float, default=10.0)
     parser.add_argument("--loads", default="1,2", help="multiples of 30 Hz frames + 50 Hz odometry")
+    parser.add_argument("--checks", type=int, default=3, help="replay --check runs per recording (default 3)")
+    parser.add_argument("--demo-recording", type=Path, default=None, metavar="MCAP",
+                        help="also time replay --check of a demo's repeat.mcap (sim time: its stamps span more "
+                             "than its wall-clock length when the demo ran faster than real time)")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory(prefix="bench-recording-") as tmp:
         workdir = Path(tmp)
@@ -185,18 +208,17 @@ def main() -> int:
               f"decoding subscriber: {rep['wall_s']:.2f} s wall, {rep['received']} received, "
               f"{rep['speed_x']:.1f}x real time")
         print(f"  replayer: {rep['replayer']}")
-        planner = replay_into_planner(workdir, max(args.seconds, 20.0))  # long enough to outweigh start-up
+        planner = replay_into_planner(workdir, max(args.seconds, 40.0), args.checks)  # outweighs start-up
         if planner is None:
             print("replay into the planner: retrace repeat is not available")
         else:
-            print(f"replay --check into the `retrace repeat` it starts (160x120 mono8 corridor frames at 12.5 Hz, "
-                  f"50 Hz odometry): {planner['span_s']:.1f} s of recording in {planner['played_s']:.2f} s = "
-                  f"{planner['speed_x']:.1f}x real time ({planner['total_s']:.1f} s with process start-up); "
-                  f"{planner['result']} (exit {planner['rc']})")
-            if planner["timeouts"]:
-                print(f"  {planner['timeouts']} frames' outputs did not all come back (dropped on the way)")
-            if planner["rc"] != 0:
-                print("\n".join(planner["details"][:12]))
+            print_checks(f"replay --check into the `retrace repeat` it starts, of a live wall-clock recording "
+                         f"({planner['span_s']:.1f} s; 160x120 mono8 corridor frames at 12.5 Hz, 50 Hz odometry):",
+                         planner["checks"])
+        if args.demo_recording is not None:
+            env = environment(f"benchdemo{os.getpid()}")
+            print_checks(f"replay --check of {args.demo_recording} (a lockstep simulation's repeat):",
+                         [time_check(args.demo_recording, env) for _ in range(args.checks)])
     return 0
 
 

@@ -37,6 +37,9 @@ class BusConfig:
     #: Whether this session may become the host's rendezvous (processes) or only joins it (tools:
     #: a short-lived tool holding it would leave a launcher that starts meanwhile off it for good).
     hold_rendezvous: bool = True
+    #: Publish in batches instead of at once (express): more throughput, more latency. For a
+    #: process fed as fast as it can go (the planner ``replay --check`` starts), never a robot's.
+    batched: bool = False
 
     @classmethod
     def from_env(cls) -> BusConfig:

@@ -142,7 +142,8 @@ class Bus:
         self, stream: str, cls: type[M], *, command: bool = False, absolute: bool = False, droppable: bool = False
     ) -> Publisher[M]:
         """A typed publisher on ``stream``, express (sent at once, not batched: at retrace's rates a
-        batch costs a timer and a thread wake-up per message, about 3× the CPU of sending it).
+        batch costs a timer and a thread wake-up per message, about 3× the CPU of sending it),
+        unless the bus is ``batched`` (a burst of thousands a second: batching costs far less).
         ``command=True``: real-time priority. Congestion control DROP, or BLOCK on a lossless bus unless
         ``droppable`` (log lines: a process must never wait to say something)."""
         key = stream if absolute else self.keys.data(stream)
@@ -150,7 +151,7 @@ class Bus:
         priority = zenoh.Priority.REAL_TIME if command else zenoh.Priority.DATA
         congestion = zenoh.CongestionControl.DROP if droppable else self.congestion
         pub = self.session.declare_publisher(key, encoding=encoding, congestion_control=congestion,
-                                             priority=priority, express=True)
+                                             priority=priority, express=not self.config.batched)
         self._keep.append(pub)
         self.declared["publishes"].add(key)
         return Publisher(self, key, cls, pub)

@@ -81,7 +81,7 @@ class CheckedPlanner:
         settings = self.folder / "planner.toml"
         settings.write_text(self.setup.settings_toml)
         command = [sys.executable, "-m", "retrace", "repeat", str(route_dir), "--config", str(settings),
-                   "--sim-time", "--robot", self.runtime.keys.robot, "--name", "replayed"]
+                   "--sim-time", "--robot", self.runtime.keys.robot, "--name", "replayed", "--batched"]
         command += ["--loop"] if self.setup.loop else []
         for endpoint in self.args.connect:
             command += ["--connect", endpoint]

@@ -170,6 +170,23 @@ def progress_line(position_ns: int, start_ns: int, end_ns: int, rate: float, sen
             f"{rate_text}  {sent} msgs{state}")
 
 
+def speed_line(elapsed_s: float, wall_span_ns: int, stamp_span_ns: int | None = None) -> str:
+    """How fast a replay went, as a multiple of real time. A replay is paced by the recording's
+    wall-clock (log) times, so that is its measure. A check (``stamp_span_ns`` given) is measured
+    against the time the robot lived through, its inputs' stamps: the recorded wall-clock time for a
+    real robot, but not for a simulation that ran faster or slower than real time, whose
+    wall-clock figure is then given beside it."""
+    elapsed_s = max(elapsed_s, 1e-9)
+    wall_s = wall_span_ns / 1e9
+    if stamp_span_ns is None:
+        return f"{wall_s / elapsed_s:.1f}x real time"
+    robot_s = stamp_span_ns / 1e9
+    text = f"{robot_s / elapsed_s:.1f}x real time: {robot_s:.1f} s of stamps"
+    if abs(robot_s - wall_s) > 0.05 * max(robot_s, wall_s):
+        text += f"; {wall_s / elapsed_s:.1f}x the {wall_s:.1f} s of wall-clock time the recording took"
+    return text
+
+
 def reorder_by_stamp(items: Iterable[T], stamp_ns: Callable[[T], int], log_ns: Callable[[T], int],
                      horizon_ns: int = 500_000_000) -> Iterator[T]:
     """``items`` (in log-time order) re-ordered by stamp, holding each for ``horizon_ns`` of log

@@ -55,6 +55,9 @@ def add_process_arguments(parser: argparse.ArgumentParser, default_name: str | N
     group.add_argument("--sim-time", action="store_true",
                        default=os.environ.get("RETRACE_SIM_TIME") == "1",
                        help="take time from sim/clock (simulation and replay) instead of the wall clock")
+    group.add_argument("--batched", action="store_true",
+                       help="publish in batches, not each message at once: more throughput, more latency "
+                            "(for a process fed as fast as it can go, as replay --check feeds its planner)")
     group.add_argument("--log-level", default=os.environ.get("RETRACE_LOG_LEVEL", "INFO"),
                        help="DEBUG, INFO, WARNING or ERROR")
 
@@ -64,6 +67,7 @@ def bus_config_from_args(args: argparse.Namespace) -> BusConfig:
     return BusConfig.from_env().with_overrides(
         connect=tuple(args.connect), listen=tuple(args.listen),
         config_file=args.zenoh_config, mode=args.zenoh_mode if args.zenoh_mode != "peer" else None,
+        batched=bool(getattr(args, "batched", False)) or None,
     )
 
 

@@ -62,9 +62,12 @@ PROBE = NodeSpec(name="probe", parser=_probe_parser, about="a test node",
                  outputs=(OutputSpec(keys.PONG, messages.Pong, "one per ping", "answers"),))
 
 
-def test_the_runtime_loop_hands_each_message_to_its_handler_then_ticks(bus_env) -> None:
+@pytest.mark.parametrize("argv", [[], ["--batched"]])
+def test_the_runtime_loop_hands_each_message_to_its_handler_then_ticks(bus_env, argv: list[str]) -> None:
+    """Answers go out express, or batched (--batched, as replay --check runs its planner): all arrive."""
     bus = Bus(bus_env["RETRACE_ROBOT"], lossless=True)  # a burst of puts that waits rather than drops
-    with contextlib.closing(bus), in_process(PROBE, []) as node:
+    with contextlib.closing(bus), in_process(PROBE, argv) as node:
+        assert node.bus.config.batched is bool(argv)
         pong = node.output(keys.PONG)
         got: list[int] = []
         ticks = [0]

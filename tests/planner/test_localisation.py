@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from retrace.core.angles import wrap_angle
 from retrace.core.localisation import LOST, REPEATING, RepeatLocaliser, TaughtPath, corrections
 from retrace.core.localisation.keyframes import keyframe_due
 from retrace.core.localisation.odometry_history import OdometryHistory
@@ -112,6 +113,36 @@ def test_path_segments_are_the_hermite_curves_of_the_keyframes() -> None:
         s = path.sample(i + u)
         assert (s.x_m, s.y_m) == (pytest.approx(expected[0]), pytest.approx(expected[1]))
         assert path.sample(i + u) is path.sample(i + u)
+
+
+def test_path_queries_answer_bit_for_bit_as_the_array_forms() -> None:
+    """The per-odometry queries use Python scalars, not numpy ones, for speed; their results must
+    be the very same floats (replay --check compares a recording bit for bit), as the numpy forms
+    below give them, on driving segments and on turns on the spot, and on the chords where c·c
+    rounds differently from numpy's c**2 (about one in a thousand)."""
+    rng = np.random.default_rng(5)
+    steps = np.column_stack([rng.uniform(0.05, 0.15, 20000), rng.uniform(-0.03, 0.03, 20000),
+                             rng.uniform(-0.2, 0.2, 20000)])
+    path = TaughtPath(np.vstack([turn_route(), turn_route()[-1] + np.cumsum(steps, axis=0)]), 0.05)
+    rounding_differs = [i for i, c in enumerate(map(float, path.chords)) if c * c != c**2]
+    assert len(rounding_differs) >= 10
+    for i in sorted({*rounding_differs, *range(0, path.count - 1, 40)}):
+        lam = i + float(rng.uniform(0.0, 1.0))
+        x, y = path.poses[i, :2] + rng.uniform(-0.1, 0.1, 2)
+        pose = (float(x), float(y), float(rng.uniform(-3, 3)))
+        assert path.curvature_at(lam) == path.sample(lam).curvature_1pm
+        assert path.arc_at(lam) == float(path.cumulative_m[i] + (lam - i) * path.arc_lengths[i])
+        if path.turning[i]:
+            span = path.yaw_spans[i]
+            expected = 1.0 if abs(span) < 1e-9 else wrap_angle(pose[2] - path.poses[i, 2]) / span
+        else:
+            a, ab = path.poses[i, :2], path.poses[i + 1, :2] - path.poses[i, :2]
+            expected = float(((pose[0] - a[0]) * ab[0] + (pose[1] - a[1]) * ab[1]) / (path.chords[i] ** 2))
+        assert path.segment_progress(i, pose) == expected
+        seg, u, off = path.locate(pose, i)
+        a, b = path.poses[seg, :2], path.poses[seg + 1, :2]
+        nearest = a + min(max(u, 0.0), 1.0) * (b - a)
+        assert off == float(math.hypot(pose[0] - nearest[0], pose[1] - nearest[1]))
 
 
 def turn_route() -> np.ndarray:

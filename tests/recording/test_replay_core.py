@@ -14,6 +14,7 @@ from retrace.recording.replay import (
     progress_line,
     remap_key,
     selected,
+    speed_line,
     time_window,
 )
 
@@ -81,6 +82,15 @@ def test_progress_line():
     line = progress_line(5 * 10**9, 0, 10 * 10**9, 1.0, 42, paused=False, width=10)
     assert line.startswith("[#####-----]") and "5.0/10.0 s" in line and "42 msgs" in line
     assert "PAUSED" in progress_line(0, 0, 1, 0.0, 0, paused=True) and "max" in progress_line(0, 0, 1, 0.0, 0, False)
+
+
+def test_speed_line_measures_a_check_by_the_stamps():
+    """A replay is measured by the recording's wall-clock span; a check by its inputs' stamps, with
+    the wall-clock figure beside it where a simulation ran faster than real time."""
+    assert speed_line(2.0, 100 * 10**9) == "50.0x real time"
+    assert speed_line(2.0, 100 * 10**9, 101 * 10**9) == "50.5x real time: 101.0 s of stamps"
+    sim = speed_line(2.0, 40 * 10**9, 120 * 10**9)
+    assert sim == "60.0x real time: 120.0 s of stamps; 20.0x the 40.0 s of wall-clock time the recording took"
 
 
 def ref(stamp: int, x: float, seq: int = 1) -> bytes:

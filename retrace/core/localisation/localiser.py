@@ -136,7 +136,8 @@ class RepeatLocaliser:
 
     def _to_odom(self, sample: ReferenceSample) -> ReferenceSample:
         x, y, yaw = compose(self.transform, (sample.x_m, sample.y_m, sample.yaw_rad))
-        return dataclasses.replace(sample, x_m=x, y_m=y, yaw_rad=yaw)
+        return ReferenceSample(x, y, yaw, sample.vx_mps, sample.omega_radps, sample.ax_mps2, sample.alpha_radps2,
+                               sample.route_index, sample.progress, sample.stop)  # replace() costs 5× more
 
     def _stop_sample(self) -> ReferenceSample:
         if self._held is None:

@@ -65,6 +65,10 @@ class TaughtPath:
         self.arc_lengths = np.array([0.0 if self.turning[i] else self._arc_length(i)
                                      for i in range(self.count - 1)])
         self.cumulative_m = np.concatenate([[0.0], np.cumsum(self.arc_lengths)])
+        # Python scalars for the per-odometry queries (a numpy scalar costs several times more to
+        # index and compute with; the arithmetic, and so every result, is the same).
+        self._arc_list = [float(v) for v in self.arc_lengths]
+        self._cumulative_list = [float(v) for v in self.cumulative_m]
         self.stop_starts = [i for i in range(self.count - 1) if self.turning[i]]
         # a turn on the spot runs over consecutive turning segments that rotate the same way; the
         # reference stands still where it ends (before driving on, or before turning back)
@@ -135,10 +139,23 @@ class TaughtPath:
             curvature = float((d1[0] * d2[1] - d1[1] * d2[0]) / speed**3)
         return PathSample(r[0], r[1], wrap_angle(yaw), curvature, False, direction, i, u)
 
+    def curvature_at(self, lam: float) -> float:
+        """The signed curvature (1/m) of ``sample(lam)``, computed the same way, without the pose."""
+        i, u = self.split(lam)
+        if self._turning_list[i]:
+            return 0.0
+        _, ax1, ax2, ax3, _, ay1, ay2, ay3 = self._coefficients[i]
+        d1 = (ax1 + u * (2 * ax2 + 3 * u * ax3), ay1 + u * (2 * ay2 + 3 * u * ay3))
+        d2 = (2 * ax2 + 6 * u * ax3, 2 * ay2 + 6 * u * ay3)
+        speed = math.hypot(*d1)
+        if speed < 1e-9:
+            return 0.0
+        return float((d1[0] * d2[1] - d1[1] * d2[0]) / speed**3)
+
     def arc_at(self, lam: float) -> float:
         """Arc length (m) from the start to λ (turns on the spot add none)."""
         i, u = self.split(lam)
-        return float(self.cumulative_m[i] + u * self.arc_lengths[i])
+        return self._cumulative_list[i] + u * self._arc_list[i]
 
     def turn_remaining_rad(self, lam: float) -> float:
         """Radians from λ (on a turn on the spot) to where that turn ends or reverses; 0 elsewhere."""
@@ -159,13 +176,15 @@ class TaughtPath:
 
     def advance(self, lam: float, metres: float, radians: float, stop_at_turns: bool) -> float:
         """λ after moving ``metres`` along driving segments and ``radians`` through turns."""
-        lam = min(max(lam, 0.0), self.count - 1.0)
+        last = self.count - 1.0
+        lam = min(max(lam, 0.0), last)
+        turning, arcs = self._turning_list, self._arc_list
         for _ in range(self.count + 1):
-            if lam >= self.count - 1.0:
-                return self.count - 1.0
+            if lam >= last:
+                return last
             i, u = self.split(lam)
-            if self.turning[i]:
-                span = abs(self.yaw_spans[i])
+            if turning[i]:
+                span = abs(self._yaw_span_list[i])
                 if span < 1e-9:
                     lam = i + 1.0
                     continue
@@ -175,41 +194,45 @@ class TaughtPath:
                 radians -= need
                 lam = i + 1.0
             else:
-                length = max(self.arc_lengths[i], 1e-9)
+                length = max(arcs[i], 1e-9)
                 need = (1.0 - u) * length
                 if metres < need:
                     return i + u + metres / length
                 metres -= need
                 lam = i + 1.0
-                if stop_at_turns and lam < self.count - 1 and self.turning[int(lam)]:
+                if stop_at_turns and lam < last and turning[int(lam)]:
                     return lam
         return lam
 
     def retreat(self, lam: float, metres: float) -> float:
         """λ after moving ``metres`` back along driving segments; never back into a turn on the spot."""
         i, u = self.split(lam)
-        if self.turning[i] or metres <= 0.0:
+        turning = self._turning_list
+        if turning[i] or metres <= 0.0:
             return i + u
         while True:
-            length = max(float(self.arc_lengths[i]), 1e-9)
+            length = max(self._arc_list[i], 1e-9)
             if metres <= u * length:
                 return i + u - metres / length
             metres -= u * length
-            if i == 0 or self.turning[i - 1]:
+            if i == 0 or turning[i - 1]:
                 return float(i)
             i, u = i - 1, 1.0
 
     # ------------------------------------------------------------------ localisation
     def segment_progress(self, i: int, pose: Pose) -> float:
         """u of a pose on segment i: projection on the chord, or yaw fraction for a turn."""
-        if self.turning[i]:
-            span = self.yaw_spans[i]
+        x0, y0, yaw0 = self._pose_list[i]
+        if self._turning_list[i]:
+            span = self._yaw_span_list[i]
             if abs(span) < 1e-9:
                 return 1.0
-            return wrap_angle(pose[2] - self.poses[i, 2]) / span
-        a = self.poses[i, :2]
-        ab = self.poses[i + 1, :2] - a
-        return float(((pose[0] - a[0]) * ab[0] + (pose[1] - a[1]) * ab[1]) / (self.chords[i] ** 2))
+            return wrap_angle(pose[2] - yaw0) / span
+        x1, y1, _ = self._pose_list[i + 1]
+        chord = self._chord_list[i]
+        # chord**2 as numpy's scalar power computes it (pow): chord·chord rounds differently for
+        # about one chord in a thousand, and a recording's check would find it
+        return ((pose[0] - x0) * (x1 - x0) + (pose[1] - y0) * (y1 - y0)) / chord**2
 
     def left_offset(self, i: int, pose: Pose) -> float:
         """Signed distance (m) of a pose left of segment i's chord (0 on a turn on the spot)."""
@@ -225,9 +248,9 @@ class TaughtPath:
         that stops 0.2° short of a turn's reversal would never be past it)."""
         if u >= 1.0:
             return True
-        if not self.turning[i] or self.turn_run_end[i] != i:  # the tolerance is for a turn's end
+        if not self._turning_list[i] or self.turn_run_end[i] != i:  # the tolerance is for a turn's end
             return False
-        span = abs(float(self.yaw_spans[i]))
+        span = abs(self._yaw_span_list[i])
         return span <= 1e-9 or (1.0 - u) * span <= TURN_TOLERANCE_RAD
 
     def turn_finished(self, lam: float, last: int) -> bool:
@@ -243,18 +266,18 @@ class TaughtPath:
         """
         i = min(max(segment, 0), self.count - 2)
         u = self.segment_progress(i, pose)
+        turning = self._turning_list
         for _ in range(self.count):
             if self._reached(i, u) and i < self.count - 2:
                 i += 1
                 u = self.segment_progress(i, pose)
-            elif (u < 0.0 and i > 0 and not self.turning[i] and not self.turning[i - 1]
+            elif (u < 0.0 and i > 0 and not turning[i] and not turning[i - 1]
                   and self.segment_progress(i - 1, pose) < 1.0):
                 i -= 1
                 u = self.segment_progress(i, pose)
             else:
                 break
         uc = min(max(u, 0.0), 1.0)
-        a, b = self.poses[i, :2], self.poses[i + 1, :2]
-        nearest = a + uc * (b - a)
-        off = float(math.hypot(pose[0] - nearest[0], pose[1] - nearest[1]))
+        (ax, ay, _), (bx, by, _) = self._pose_list[i], self._pose_list[i + 1]
+        off = math.hypot(pose[0] - (ax + uc * (bx - ax)), pose[1] - (ay + uc * (by - ay)))
         return i, u, off

@@ -76,7 +76,7 @@ def _curvature_slope(path: TaughtPath, sigma: float) -> float:
     s_ahead, s_behind = path.arc_at(ahead), path.arc_at(behind)
     if s_ahead - s_behind < 1e-6:
         return 0.0
-    return (path.sample(ahead).curvature_1pm - path.sample(behind).curvature_1pm) / (s_ahead - s_behind)
+    return (path.curvature_at(ahead) - path.curvature_at(behind)) / (s_ahead - s_behind)
 
 
 def hold_sample(path: TaughtPath, sigma: float) -> ReferenceSample:

@@ -47,6 +47,7 @@ from retrace.recording.replay import (
     remap_key,
     reorder_by_stamp,
     selected,
+    speed_line,
     time_window,
 )
 from retrace.runtime.arguments import ArgumentParser, key_expression, non_negative_float, positive_float
@@ -185,6 +186,7 @@ class Replayer:
         self.late_frames: dict[int, list] = defaultdict(list)  # odometry stamp → frames taken after it
         self.skipped_frames = 0
         self.late_sent = 0
+        self.stamps_ns: tuple[int, int] | None = None  # first and last stamp of the inputs sent
 
     # ------------------------------------------------------------------ control service
     def on_control(self, params: dict[str, str], payload: bytes | None) -> messages.ServiceReply:
@@ -452,6 +454,9 @@ class Replayer:
         self.maybe_clock(m.log_time_ns)
         pub.put(m.data)
         self.sent += 1
+        stamp = m.publish_time_ns
+        self.stamps_ns = (stamp, stamp) if self.stamps_ns is None else (
+            min(self.stamps_ns[0], stamp), max(self.stamps_ns[1], stamp))
         self.runtime.counters.add("replayed")
         with self.cond:
             self.last_sent_s = time.monotonic()
@@ -482,6 +487,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"retrace replay: --start {args.start:g} s is past the end of {args.file} ({length_s:.1f} s long)",
               file=sys.stderr)
         return 2
+    args.batched = args.batched or args.check  # a check goes as fast as the planner takes it: throughput counts
     runtime = Node(SPEC, args)
     replayer = Replayer(runtime, args)
     start_ns, end_ns = time_window(span[0], replayer.options)
@@ -523,9 +529,9 @@ def main(argv: list[str] | None = None) -> int:
         if checked is not None:
             checked.close()
         runtime.close()
-    played_s = (replayer.span[1] - replayer.span[0]) / 1e9
+    stamps = None if not args.check or replayer.stamps_ns is None else replayer.stamps_ns[1] - replayer.stamps_ns[0]
     print(f"retrace replay: {replayer.sent} messages in {elapsed:.2f} s "
-          f"({played_s / max(elapsed, 1e-9):.1f}x real time)", file=sys.stderr)
+          f"({speed_line(elapsed, replayer.span[1] - replayer.span[0], stamps)})", file=sys.stderr)
     for problem in reader.problems:
         print(f"retrace replay: {args.file}: {problem}", file=sys.stderr)
     for topic, n in sorted(replayer.undecodable.items()):
