@@ -205,6 +205,22 @@ class StateConfig(_Group):
 
 
 @dataclasses.dataclass(frozen=True)
+class NearBandConfig(_Group):
+    """A second depth for the offset filter: the bottom rows of the image (the ground a metre or so
+    ahead) matched on their own. Near scenery shifts with a sideways offset several times as much
+    as the whole view does, while a heading error shifts both alike, so each frame tells the two
+    apart. The last group, so that routes taught before it keep their manifest's key order."""
+
+    rows: int = _flat("near_band_rows", 0)  # 0: off; else the bottom rows of the planner's image
+    depth_m: float = _flat("near_depth_m", 1.3)  # the band's effective depth (sim: 1.3 m)
+    noise_deg: float = _flat("near_noise_deg", 2.1)  # one frame's innovation noise there (sim: 3.3 px)
+
+    def checks(self) -> list[tuple[bool, str]]:
+        return [(self.rows >= 0 and self.depth_m > 0 and self.noise_deg > 0,
+                 "near_band_rows must be ≥ 0, near_depth_m and near_noise_deg > 0")]
+
+
+@dataclasses.dataclass(frozen=True)
 class PlannerConfig:
     """Every parameter of teach and repeat, by concern. Image keys are recorded in the route and reused."""
 
@@ -216,6 +232,7 @@ class PlannerConfig:
     search: SearchConfig = SearchConfig()
     reference: ReferenceConfig = ReferenceConfig()
     states: StateConfig = StateConfig()
+    near_band: NearBandConfig = NearBandConfig()
 
     @property
     def turning_distance_m(self) -> float:

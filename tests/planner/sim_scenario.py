@@ -109,7 +109,9 @@ def repeat(taught: Taught, config: PlannerConfig, odom_scale: float = 1.1, later
     start_keyframe = int(np.argmin(np.hypot(*(keyframes_world - np.array([x0, y0])).T)))
     start_segment = -1
     robot = SimulatedRobot("indoor", seed, start_pose=start, odom_scale=odom_scale)
-    loc = RepeatLocaliser(taught.poses, prepare_reference(taught.images, config.image.search_range_px), config)
+    rows = config.near_band.rows
+    near = prepare_reference(taught.images[:, -rows:], config.image.search_range_px) if rows else None
+    loc = RepeatLocaliser(taught.poses, prepare_reference(taught.images, config.image.search_range_px), config, near)
     law = make_law("smc", CommandLimits.for_robot(config.reference.speed_mps + 0.1))
     path = taught.truth
     cumulative = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(path, axis=0).T))])

@@ -13,7 +13,7 @@ import pytest
 
 from retrace.core.planner_config import ConfigError, PlannerConfig, from_mapping
 from retrace.route import RouteError, RouteWriter, load_route
-from retrace.route.bank import prepare_route
+from retrace.route.bank import prepare_route, prepare_route_bands
 from retrace.route.info import draw, summarise
 from retrace.route.settings import add_config_arguments, config_from_args, load_toml
 
@@ -55,7 +55,7 @@ def test_the_flat_keys_keep_their_order_and_round_trip() -> None:
         "camera_timeout_s", "max_path_deviation_m", "max_odometry_speed_mps", "finish_tolerance_m"
     )
     flat = PlannerConfig().to_dict()
-    assert tuple(flat) == before_grouping
+    assert tuple(flat) == (*before_grouping, "near_band_rows", "near_depth_m", "near_noise_deg")  # added last
     changed = PlannerConfig().replace(offset_filter=True, search_neighbours=4, reference_trail_m=0.0)
     assert (changed.offset_filter.enabled, changed.search.neighbours, changed.reference.trail_m) == (True, 4, 0.0)
     assert from_mapping(changed.to_dict()) == changed
@@ -82,7 +82,8 @@ def test_toml_then_cli_overrides(tmp_path: Path) -> None:
 
 
 @pytest.mark.parametrize("item", ["nonsense=1", "search_neighbours=two", "speed_mps=-1", "patch_size_px=8",
-                                  "loop=maybe", "no_equals_sign", "scene_depth_m=0", "skid_m_per_rt_s=-0.1"])
+                                  "loop=maybe", "no_equals_sign", "scene_depth_m=0", "skid_m_per_rt_s=-0.1",
+                                  "near_band_rows=-1", "near_depth_m=0"])
 def test_bad_overrides_are_clear_errors(item: str) -> None:
     parser = argparse.ArgumentParser()
     add_config_arguments(parser)
@@ -112,6 +113,11 @@ def test_route_round_trip_records_parameters(tmp_path: Path) -> None:
     assert len(bank) == 6 and bank.width == 115
     with pytest.raises(RouteError, match="image parameters"):
         prepare_route(route, route.config.replace(crop_top=0.2))
+    _poses, bank, near = prepare_route_bands(route, route.config.replace(near_band_rows=14))
+    assert near is not None and (len(near), near.height, near.width) == (6, 14, 115) and bank.height == 44
+    assert prepare_route_bands(route, route.config)[2] is None
+    with pytest.raises(RouteError, match="near_band_rows 44 must be below the image's 44 rows"):
+        prepare_route_bands(route, route.config.replace(near_band_rows=44))
 
 
 def test_existing_route_is_not_overwritten(tmp_path: Path) -> None:

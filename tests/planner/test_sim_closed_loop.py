@@ -54,6 +54,22 @@ def test_the_offset_filter_moves_the_belief_towards_a_sideways_start_and_converg
     assert run.cross_track_m[3 * n // 4:].mean() < 0.12 and run.cross_track_m[-1] < 0.1
 
 
+def test_the_near_band_sees_a_sideways_offset_at_once(taught: Taught) -> None:
+    """Started 0.3 m left of the path and parallel to it: the ground just ahead shifts several
+    times as much as the whole view, so with the near band the belief moves left sooner than the
+    offset filter alone moves it, and the robot is back on the path sooner."""
+    config = PlannerConfig().replace(offset_filter=True)
+    alone = repeat(taught, config, odom_scale=1.0, lateral_m=0.3, yaw_deg=0.0)
+    both = repeat(taught, config.replace(near_band_rows=14), odom_scale=1.0, lateral_m=0.3, yaw_deg=0.0)
+    first_3s = 45  # frames at 15 Hz
+    print(f"\nlateral corrections in 3 s: {alone.lateral_corrections[:first_3s].sum():+.3f} m alone, "
+          f"{both.lateral_corrections[:first_3s].sum():+.3f} m with the near band; mean cross-track "
+          f"{alone.cross_track_m.mean():.3f} / {both.cross_track_m.mean():.3f} m")
+    assert both.final_state == "finished"
+    assert both.lateral_corrections[:first_3s].sum() > 2 * max(alone.lateral_corrections[:first_3s].sum(), 0.01)
+    assert both.cross_track_m.mean() < alone.cross_track_m.mean()
+
+
 def test_repeat_started_mid_route_localises_globally_and_finishes(taught: Taught) -> None:
     start_sample = len(taught.truth) // 2  # half-way along the taught drive
     run = repeat(taught, PlannerConfig(), odom_scale=1.0, lateral_m=0.0, yaw_deg=0.0, duration_s=25.0,

@@ -65,9 +65,11 @@ class StateChange:
 class RepeatLocaliser:
     """Localise along a taught route and produce references; no I/O, time from the stamps only."""
 
-    def __init__(self, poses: np.ndarray, bank: PreparedReference, config: PlannerConfig) -> None:
-        if len(bank) != len(poses):
+    def __init__(self, poses: np.ndarray, bank: PreparedReference, config: PlannerConfig,
+                 near_bank: PreparedReference | None = None) -> None:
+        if len(bank) != len(poses) or (near_bank is not None and len(near_bank) != len(poses)):
             raise ValueError(f"{len(poses)} poses but {len(bank)} keyframe images")
+        self.near_bank = near_bank if config.offset_filter.enabled else None  # a second depth (offset filter)
         self.config = config
         self.path = TaughtPath(poses, config.turning_distance_m)
         self.bank = bank
@@ -91,6 +93,7 @@ class RepeatLocaliser:
         self.history: collections.deque[tuple[float, np.ndarray, np.ndarray]] = collections.deque(
             maxlen=config.search.sequence_frames)
         self.recent_headings: collections.deque[float] = collections.deque(maxlen=config.search.sequence_frames)
+        self.recent_near: collections.deque[float] = collections.deque(maxlen=config.search.sequence_frames)
         self.rejected: collections.Counter[str] = collections.Counter()
         self.ignored = ""  # why the last frame gave no correction ("" if it did)
         self._held: ReferenceSample | None = None
@@ -98,6 +101,8 @@ class RepeatLocaliser:
         self.offset_noise = offset_filter.OffsetNoise(
             of.scene_depth_m, math.radians(of.image_noise_deg), of.skid_m_per_rt_s,
             math.radians(of.heading_drift_deg_per_rt_m), of.turn_drift_per_rt_rad)
+        self.near_noise = dataclasses.replace(self.offset_noise, scene_depth_m=config.near_band.depth_m,
+                                              image_rad=math.radians(config.near_band.noise_deg))
         self.offset_covariance = self._initial_covariance()
         self._filtered_at: tuple[int, Pose] | None = None  # stamp and odometry pose of the last frame
 
@@ -308,6 +313,7 @@ class RepeatLocaliser:
         self.good_match_stamp_ns = stamp_ns
         self.history.clear()
         self.recent_headings.clear()
+        self.recent_near.clear()
         self._restart_filter()
         self._held = None
         self._enter(REPEATING, reason)
@@ -388,6 +394,9 @@ class RepeatLocaliser:
                                                     cfg.corrections.heading_gain * rate)
                     self.offset_covariance = estimate.covariance
                     rc, lateral = -estimate.heading_rad, estimate.lateral_m
+                    if self.near_bank is not None:
+                        rc, lateral = self._near_band(image, n, u, segment, taught, estimate,
+                                                      cfg.corrections.heading_gain * rate)
                 else:
                     rc = cfg.corrections.heading_gain * rate * delta
                 self.recent_headings.append(delta)
@@ -407,6 +416,38 @@ class RepeatLocaliser:
         return CorrectionResult(stamp_ns, rc, -d_c + pull, matched, tuple(int(j) for j in indices),
                                 tuple(int(v) for v in offsets), tuple(float(v) for v in rhos),
                                 self.belief_keyframe, self.progress_lambda, lateral)
+
+    def _near_band(self, image: np.ndarray, n: int, u: float, segment: int, taught: Pose,
+                   first: offset_filter.OffsetUpdate, max_gain: float) -> tuple[float, float]:
+        """(rc, lateral) after a second update from the near band's own offsets against keyframes
+        n−1 and n: ν' = ν + l₁/Z + h₁ once the first update's (l₁, h₁) is counted in the belief."""
+        assert self.near_bank is not None
+        cfg = self.config
+        rc, lateral = -first.heading_rad, first.lateral_m
+        offsets, rhos = match_window(self.near_bank, image[-cfg.near_band.rows:], n - 1, n + 1)
+        if float(np.max(rhos)) < cfg.corrections.min_correlation:
+            self.rejected["near_band_weak_match"] += 1
+            return rc, lateral
+        fov, width = cfg.image.fov_deg, self.bank.width
+        d_prev, d_next = offset_to_rad(offsets[0], fov, width), offset_to_rad(offsets[1], fov, width)
+        if cfg.corrections.heading_innovation:
+            d_prev, d_next = corrections.heading_innovations(d_prev, d_next, taught[2],
+                                                             float(self.path.poses[n - 1, 2]),
+                                                             float(self.path.poses[n, 2]))
+        delta = corrections.heading_correction(d_prev, d_next, rhos[0], rhos[1], u, 1.0,
+                                               cfg.image.correlation_threshold, False)
+        if delta == 0.0:
+            return rc, lateral
+        depth = self.near_noise.scene_depth_m
+        delta += (self.path.left_offset(segment, taught) + first.lateral_m) / depth + first.heading_rad
+        consistent = corrections.consistent_heading(delta, self.recent_near, cfg.corrections.heading_gate_deg)
+        self.recent_near.append(delta)
+        if not consistent:  # a lone false peak (a real offset is seen by every frame: the median)
+            self.rejected["near_band_outside_gate"] += 1
+            return rc, lateral
+        second = offset_filter.update(self.offset_covariance, delta, self.near_noise, max_gain)
+        self.offset_covariance = second.covariance
+        return rc - second.heading_rad, lateral + second.lateral_m
 
     def _apply(self, rc: float, forward_m: float, left_m: float = 0.0) -> None:
         """Rotate the path about the robot by rc (CCW), slide it back by ``forward_m`` and right by ``left_m``.
