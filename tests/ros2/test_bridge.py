@@ -5,6 +5,7 @@ router standing where the robot's rmw_zenohd stands)."""
 from __future__ import annotations
 
 import math
+import re
 import statistics
 import subprocess
 import sys
@@ -95,7 +96,10 @@ def test_commands_out_odometry_in_and_the_graph(robot, processes, bus) -> None:
     fields = [ros.split_token(t) for t in tokens]
     node = [f for f in fields if f["entity_kind"] == "NN"]
     assert len(node) == 1 and node[0]["node_name"] == "retrace_bridge" and node[0]["mangled_namespace"] == f"%{NS}"
-    assert len(node[0]["session_id"]) == 32 and node[0]["node_id"] == node[0]["entity_id"] == "0"
+    # the zid as Zenoh prints it (rmw_zenoh's zid.to_string()): hex without leading zeros, so
+    # about one session in sixteen has fewer than 32 digits
+    assert re.fullmatch(r"[1-9a-f][0-9a-f]{0,31}", node[0]["session_id"]), node[0]["session_id"]
+    assert node[0]["node_id"] == node[0]["entity_id"] == "0"
     by_topic = {(f["entity_kind"], f["mangled_qualified_name"]): (t, f) for t, f in zip(tokens, fields, strict=True)
                 if f["entity_kind"] != "NN"}
     token, pub_fields = by_topic[("MP", f"%{NS}%cmd_vel")]
