@@ -47,13 +47,15 @@ def _select(bus: Bus, params: dict[str, str], timeout_s: float) -> messages.Serv
 
 
 def _use(bus: Bus, name: str, timeout_s: float, wait_s: float) -> messages.ServiceReply | None:
-    """Ask the selector to use ``name``; with ``wait_s``, again every 0.2 s until it accepts or time is up."""
+    """Ask the selector to use ``name``; with ``wait_s``, again every 0.2 s until it accepts or time is
+    up (the last ask at the end of the wait, not before it)."""
     end = time.monotonic() + wait_s
     while True:
         reply = _select(bus, {"name": name}, timeout_s if not wait_s else min(timeout_s, max(0.2, wait_s)))
-        if (reply is not None and reply.ok) or time.monotonic() + 0.2 > end:
+        remaining_s = end - time.monotonic()
+        if (reply is not None and reply.ok) or remaining_s <= 0.0:
             return reply
-        time.sleep(0.2)
+        time.sleep(min(0.2, remaining_s))
 
 
 def _gains(bus: Bus, name: str, params: dict[str, str], timeout_s: float) -> list[messages.ServiceReply]:

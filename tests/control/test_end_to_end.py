@@ -130,12 +130,18 @@ def test_switching_while_driving_in_the_simulator_is_bumpless(processes, bus, tm
             odom_after = [o for t, o in zip(ref.odom_at, ref.odom, strict=True) if t > t_switch]
         sources = [m.source for m in cmds]
         assert sum(a != b for a, b in itertools.pairwise(sources)) >= 3
-        dv = max(abs(b.vx_mps - a.vx_mps) for a, b in itertools.pairwise(cmds))
-        dw = max(abs(b.omega_radps - a.omega_radps) for a, b in itertools.pairwise(cmds))
+        # each step over the stamps between the two commands (a controller that took the newer of
+        # two odometry messages steps over 40 ms, within its acceleration limit), 20 ms at least
+        steps = [(abs(b.vx_mps - a.vx_mps), abs(b.omega_radps - a.omega_radps),
+                  max((b.stamp_ns - a.stamp_ns) * 1e-9, 0.02)) for a, b in itertools.pairwise(cmds)]
+        accel = max(dv / dt for dv, _, dt in steps)
+        yaw_accel = max(dw / dt for _, dw, dt in steps)
         slowest = min(o.vx_mps for o in odom_after)
-        print(f"\nsim: largest command step {dv:.3f} m/s {dw:.3f} rad/s; slowest odometry speed "
-              f"during the switches {slowest:.3f} m/s")
-        assert dv <= ACCEL_MPS2 * 0.02 * 1.6 and dw <= YAW_ACCEL_RADPS2 * 0.02 * 1.6  # no jump
+        big = max(steps)
+        print(f"\nsim: largest command step {big[0]:.3f} m/s over {big[2] * 1e3:.0f} ms of stamps, "
+              f"{max(s[1] for s in steps):.3f} rad/s; acceleration {accel:.2f} m/s² {yaw_accel:.2f} rad/s²; "
+              f"slowest odometry speed during the switches {slowest:.3f} m/s")
+        assert accel <= ACCEL_MPS2 * 1.6 and yaw_accel <= YAW_ACCEL_RADPS2 * 1.6  # no jump
         assert slowest > 0.25  # no stop
     finally:
         ref.stop()
