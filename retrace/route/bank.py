@@ -16,18 +16,17 @@ def normalise_frame(image: np.ndarray, config: PlannerConfig) -> np.ndarray:
                       config.image.crop_top, config.image.crop_bottom)
 
 
-def prepare_route_bands(route: Route, config: PlannerConfig
-                        ) -> tuple[np.ndarray, PreparedReference, PreparedReference | None]:
-    """(poses, prepared bank, prepared near band or None) of a route: the near band is the bottom
-    ``near_band.rows`` rows of each normalised keyframe, matched on their own."""
-    poses, images = _normalised(route, config)
+def prepare_banks(images: np.ndarray, config: PlannerConfig) -> tuple[PreparedReference, PreparedReference | None]:
+    """The prepared bank of normalised keyframe images (K × H × W), and its near band (the bottom
+    ``near_band.rows`` rows, matched on their own) or None when that is off."""
     rows = config.near_band.rows
     near = prepare_reference(images[:, -rows:], config.image.search_range_px) if rows else None
-    return poses, prepare_reference(images, config.image.search_range_px), near
+    return prepare_reference(images, config.image.search_range_px), near
 
 
-def _normalised(route: Route, config: PlannerConfig) -> tuple[np.ndarray, np.ndarray]:
-    """(poses, normalised keyframe images); image parameters must be the route's."""
+def prepare_route(route: Route, config: PlannerConfig
+                  ) -> tuple[np.ndarray, PreparedReference, PreparedReference | None]:
+    """(N × 3 poses, prepared bank, near band or None) of a route; image parameters must be the route's."""
     if len(route.keyframes) < 2:
         raise RouteError(f"{route.path}: {len(route.keyframes)} keyframe(s); a route needs at least 2")
     if config.image_keys() != route.config.image_keys():
@@ -36,10 +35,5 @@ def _normalised(route: Route, config: PlannerConfig) -> tuple[np.ndarray, np.nda
     if not 0 <= config.near_band.rows < config.image.height_px:
         raise RouteError(f"near_band_rows {config.near_band.rows} must be below the image's "
                          f"{config.image.height_px} rows")
-    return route.poses, np.stack([normalise_frame(image, config) for image in route.images()])
-
-
-def prepare_route(route: Route, config: PlannerConfig) -> tuple[np.ndarray, PreparedReference]:
-    """(N × 3 poses, prepared bank) of a route; image parameters must be the route's."""
-    poses, images = _normalised(route, config)
-    return poses, prepare_reference(images, config.image.search_range_px)
+    images = np.stack([normalise_frame(image, config) for image in route.images()])
+    return (route.poses, *prepare_banks(images, config))

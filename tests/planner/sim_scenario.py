@@ -19,7 +19,8 @@ from retrace.core.fields import by_name
 from retrace.core.localisation import FINISHED, RepeatLocaliser
 from retrace.core.localisation.keyframes import keyframe_due, zeroed
 from retrace.core.planner_config import PlannerConfig
-from retrace.core.vision import prepare_reference, preprocess
+from retrace.core.vision import preprocess
+from retrace.route.bank import prepare_banks
 from retrace.sim.renderer import CameraParams, render
 from retrace.sim.robot import SimulatedRobot
 from retrace.sim.world import load_world
@@ -109,9 +110,8 @@ def repeat(taught: Taught, config: PlannerConfig, odom_scale: float = 1.1, later
     start_keyframe = int(np.argmin(np.hypot(*(keyframes_world - np.array([x0, y0])).T)))
     start_segment = -1
     robot = SimulatedRobot("indoor", seed, start_pose=start, odom_scale=odom_scale)
-    rows = config.near_band.rows
-    near = prepare_reference(taught.images[:, -rows:], config.image.search_range_px) if rows else None
-    loc = RepeatLocaliser(taught.poses, prepare_reference(taught.images, config.image.search_range_px), config, near)
+    bank, near = prepare_banks(taught.images, config)
+    loc = RepeatLocaliser(taught.poses, bank, config, near)
     law = make_law("smc", CommandLimits.for_robot(config.reference.speed_mps + 0.1))
     path = taught.truth
     cumulative = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(path, axis=0).T))])

@@ -13,7 +13,7 @@ import pytest
 
 from retrace.core.planner_config import ConfigError, PlannerConfig, from_mapping
 from retrace.route import RouteError, RouteWriter, load_route
-from retrace.route.bank import prepare_route, prepare_route_bands
+from retrace.route.bank import prepare_route
 from retrace.route.info import draw, summarise
 from retrace.route.settings import add_config_arguments, config_from_args, load_toml
 
@@ -109,15 +109,15 @@ def test_route_round_trip_records_parameters(tmp_path: Path) -> None:
     assert route.config.teach.keyframe_distance_m == 0.2
     assert np.allclose(route.poses[3], (0.6, 0.03, 0.06))
     assert np.array_equal(route.read_image(route.keyframes[2]), frame(2))
-    _poses, bank = prepare_route(route, route.config)
+    _poses, bank, _near = prepare_route(route, route.config)
     assert len(bank) == 6 and bank.width == 115
     with pytest.raises(RouteError, match="image parameters"):
         prepare_route(route, route.config.replace(crop_top=0.2))
-    _poses, bank, near = prepare_route_bands(route, route.config.replace(near_band_rows=14))
+    _poses, bank, near = prepare_route(route, route.config.replace(near_band_rows=14))
     assert near is not None and (len(near), near.height, near.width) == (6, 14, 115) and bank.height == 44
-    assert prepare_route_bands(route, route.config)[2] is None
+    assert prepare_route(route, route.config)[2] is None
     with pytest.raises(RouteError, match="near_band_rows 44 must be below the image's 44 rows"):
-        prepare_route_bands(route, route.config.replace(near_band_rows=44))
+        prepare_route(route, route.config.replace(near_band_rows=44))
 
 
 def test_existing_route_is_not_overwritten(tmp_path: Path) -> None:

@@ -374,15 +374,8 @@ class RepeatLocaliser:
             rate = 1.0 if cfg.inputs.gain_rate_hz <= 0 else min(3.0, self.frame_interval_s * cfg.inputs.gain_rate_hz)
             by_index = {int(j): float(r) for j, r in zip(indices, rhos, strict=True)}
             k_prev, k_next = n - 1 - lo, n - lo
-            fov, width = cfg.image.fov_deg, self.bank.width
-            delta_prev = offset_to_rad(offsets[k_prev], fov, width)
-            delta_next = offset_to_rad(offsets[k_next], fov, width)
-            if cfg.corrections.heading_innovation:
-                delta_prev, delta_next = corrections.heading_innovations(
-                    delta_prev, delta_next, taught[2], float(self.path.poses[n - 1, 2]),
-                    float(self.path.poses[n, 2]))
-            delta = corrections.heading_correction(delta_prev, delta_next, rhos[k_prev], rhos[k_next], u,
-                                                   1.0, cfg.image.correlation_threshold, turning)  # Δθ (rad)
+            delta = self._image_heading(offsets[k_prev], offsets[k_next], rhos[k_prev], rhos[k_next], n, u,
+                                        taught)  # Δθ (rad)
             if delta != 0.0 and cfg.offset_filter.enabled:
                 # the believed offset's parallax
                 delta += self.path.left_offset(segment, taught) / cfg.offset_filter.scene_depth_m
@@ -417,6 +410,20 @@ class RepeatLocaliser:
                                 tuple(int(v) for v in offsets), tuple(float(v) for v in rhos),
                                 self.belief_keyframe, self.progress_lambda, lateral)
 
+    def _image_heading(self, offset_prev: float, offset_next: float, rho_prev: float, rho_next: float,
+                       n: int, u: float, taught: Pose) -> float:
+        """Δθ (rad) of one frame from its offsets against keyframes n−1 and n (innovations if asked),
+        blended by u; 0 for unrecognised images. Called on driving segments only."""
+        cfg = self.config
+        fov, width = cfg.image.fov_deg, self.bank.width
+        d_prev, d_next = offset_to_rad(offset_prev, fov, width), offset_to_rad(offset_next, fov, width)
+        if cfg.corrections.heading_innovation:
+            d_prev, d_next = corrections.heading_innovations(d_prev, d_next, taught[2],
+                                                             float(self.path.poses[n - 1, 2]),
+                                                             float(self.path.poses[n, 2]))
+        return corrections.heading_correction(d_prev, d_next, rho_prev, rho_next, u, 1.0,
+                                              cfg.image.correlation_threshold, False)
+
     def _near_band(self, image: np.ndarray, n: int, u: float, segment: int, taught: Pose,
                    first: offset_filter.OffsetUpdate, max_gain: float) -> tuple[float, float]:
         """(rc, lateral) after a second update from the near band's own offsets against keyframes
@@ -428,14 +435,7 @@ class RepeatLocaliser:
         if float(np.max(rhos)) < cfg.corrections.min_correlation:
             self.rejected["near_band_weak_match"] += 1
             return rc, lateral
-        fov, width = cfg.image.fov_deg, self.bank.width
-        d_prev, d_next = offset_to_rad(offsets[0], fov, width), offset_to_rad(offsets[1], fov, width)
-        if cfg.corrections.heading_innovation:
-            d_prev, d_next = corrections.heading_innovations(d_prev, d_next, taught[2],
-                                                             float(self.path.poses[n - 1, 2]),
-                                                             float(self.path.poses[n, 2]))
-        delta = corrections.heading_correction(d_prev, d_next, rhos[0], rhos[1], u, 1.0,
-                                               cfg.image.correlation_threshold, False)
+        delta = self._image_heading(offsets[0], offsets[1], rhos[0], rhos[1], n, u, taught)
         if delta == 0.0:
             return rc, lateral
         depth = self.near_noise.scene_depth_m

@@ -129,28 +129,20 @@ class TaughtPath:
             yaw = wrap_angle(t0 + u * self._yaw_span_list[i])
             return PathSample(x0 + u * (x1 - x0), y0 + u * (y1 - y0), yaw, 0.0, True, 1.0, i, u)
         r, d1, d2 = self._hermite(i, u)
-        speed = math.hypot(*d1)
         direction = self._direction_list[i]
-        if speed < 1e-9:
+        if math.hypot(*d1) < 1e-9:
             yaw = self._pose_list[i][2]
-            curvature = 0.0
         else:
             yaw = math.atan2(d1[1], d1[0]) + (math.pi if direction < 0 else 0.0)
-            curvature = float((d1[0] * d2[1] - d1[1] * d2[0]) / speed**3)
-        return PathSample(r[0], r[1], wrap_angle(yaw), curvature, False, direction, i, u)
+        return PathSample(r[0], r[1], wrap_angle(yaw), _curvature(d1, d2), False, direction, i, u)
 
     def curvature_at(self, lam: float) -> float:
-        """The signed curvature (1/m) of ``sample(lam)``, computed the same way, without the pose."""
+        """The signed curvature (1/m) of ``sample(lam)``, without the pose."""
         i, u = self.split(lam)
         if self._turning_list[i]:
             return 0.0
-        _, ax1, ax2, ax3, _, ay1, ay2, ay3 = self._coefficients[i]
-        d1 = (ax1 + u * (2 * ax2 + 3 * u * ax3), ay1 + u * (2 * ay2 + 3 * u * ay3))
-        d2 = (2 * ax2 + 6 * u * ax3, 2 * ay2 + 6 * u * ay3)
-        speed = math.hypot(*d1)
-        if speed < 1e-9:
-            return 0.0
-        return float((d1[0] * d2[1] - d1[1] * d2[0]) / speed**3)
+        _, d1, d2 = self._hermite(i, u)
+        return _curvature(d1, d2)
 
     def arc_at(self, lam: float) -> float:
         """Arc length (m) from the start to λ (turns on the spot add none)."""
@@ -281,3 +273,11 @@ class TaughtPath:
         (ax, ay, _), (bx, by, _) = self._pose_list[i], self._pose_list[i + 1]
         off = math.hypot(pose[0] - (ax + uc * (bx - ax)), pose[1] - (ay + uc * (by - ay)))
         return i, u, off
+
+
+def _curvature(d1: tuple[float, float], d2: tuple[float, float]) -> float:
+    """Signed curvature (1/m) from a curve's first and second derivatives; 0 where it stands still."""
+    speed = math.hypot(*d1)
+    if speed < 1e-9:
+        return 0.0
+    return float((d1[0] * d2[1] - d1[1] * d2[0]) / speed**3)

@@ -32,7 +32,7 @@ from retrace.core.fields import by_name
 from retrace.core.localisation import CorrectionResult, ReferenceSample, RepeatLocaliser
 from retrace.core.localisation.input_order import Frame, Odometry
 from retrace.core.planner_config import CameraSettings, ConfigError
-from retrace.route.bank import normalise_frame, prepare_route_bands
+from retrace.route.bank import normalise_frame, prepare_route
 from retrace.route.format import RouteError, load_route
 from retrace.route.settings import config_from_args, planner_parser, setup_message
 from retrace.runtime.help_text import plain
@@ -232,7 +232,7 @@ def main(argv: list[str] | None = None) -> int:
             config = config.replace(loop=True)
         route = load_route(args.route)
         config = config.replace(**route.config.image_keys())  # images must be comparable with the route's
-        poses, bank, near_bank = prepare_route_bands(route, config)
+        poses, bank, near_bank = prepare_route(route, config)
     except (ConfigError, RouteError) as exc:
         print(f"retrace repeat: {exc}", file=sys.stderr)
         return 1
