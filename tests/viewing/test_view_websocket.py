@@ -11,6 +11,7 @@ import json
 import struct
 import threading
 import time
+from collections.abc import Callable
 
 import pytest
 import websockets
@@ -44,18 +45,21 @@ def publish_run(bus: Bus, stop: threading.Event) -> None:
         offset += items[-1][1].stamp_ns
 
 
-async def watch(port: int, want: set[str], seconds: float) -> tuple[dict, dict[int, dict], dict[str, list], list[int]]:
-    """Connect, subscribe to every channel as it is advertised, collect decoded messages and times."""
+async def watch(port: int, complete: Callable[[dict[str, list]], bool],
+                seconds: float) -> tuple[dict, dict[int, dict], dict[str, list], list[int]]:
+    """Connect, subscribe to every channel as it is advertised, collect decoded messages and times
+    until ``complete(received)`` or ``seconds`` have passed."""
     decoder = Decoder()
     channels: dict[int, dict] = {}
     received: dict[str, list] = {}
     times: list[int] = []
-    async with websockets.connect(f"ws://127.0.0.1:{port}", subprotocols=[SUBPROTOCOL], max_size=2**26) as ws:
+    async with websockets.connect(f"ws://127.0.0.1:{port}", subprotocols=[SUBPROTOCOL], max_size=2**26,
+                                  close_timeout=1) as ws:
         assert ws.subprotocol == SUBPROTOCOL
         info = json.loads(await asyncio.wait_for(ws.recv(), 10))
         assert info["op"] == "serverInfo"
         end = time.monotonic() + seconds
-        while time.monotonic() < end and not want <= set(received):
+        while time.monotonic() < end and not complete(received):
             try:
                 frame = await asyncio.wait_for(ws.recv(), max(0.05, end - time.monotonic()))
             except TimeoutError:
@@ -84,6 +88,25 @@ async def watch(port: int, want: set[str], seconds: float) -> tuple[dict, dict[i
     return info, channels, received, times
 
 
+TF_FRAMES = {("world", "odom"), ("odom", "base_link"), ("odom", "route")}
+
+
+def tf_frames(received: dict[str, list]) -> set[tuple[str, str]]:
+    return {(tf["parent_frame_id"], tf["child_frame_id"]) for _, v in received.get("/tf", []) for tf in v["transforms"]}
+
+
+def repeating_logged(received: dict[str, list]) -> bool:
+    return any(log["name"] == "planner/repeat" and log["message"] == "repeating route"
+               for _, log in received.get("/log", []))
+
+
+def everything_seen(received: dict[str, list]) -> bool:
+    """Every expected channel, every transform and the planner's log line. The run repeats, and
+    the client subscribes somewhere in a round, so the first /log or /tf it gets may be another
+    one: stopping at the first message of each channel would race the publisher."""
+    return set(EXPECTED) <= set(received) and tf_frames(received) >= TF_FRAMES and repeating_logged(received)
+
+
 @pytest.mark.slow
 def test_view_serves_the_namespace_to_a_foxglove_client(processes, bus, tmp_path):
     route = make_route(tmp_path / "route")
@@ -94,7 +117,7 @@ def test_view_serves_the_namespace_to_a_foxglove_client(processes, bus, tmp_path
     publisher = threading.Thread(target=publish_run, args=(bus, stop), daemon=True)
     publisher.start()
     try:
-        info, channels, received, times = asyncio.run(watch(port, set(EXPECTED), 40))
+        info, channels, received, times = asyncio.run(watch(port, everything_seen, 40))
     finally:
         stop.set()
         publisher.join(10)
@@ -114,7 +137,5 @@ def test_view_serves_the_namespace_to_a_foxglove_client(processes, bus, tmp_path
     assert odom["stamp_ns"] == receive_ns and odom["type"] == "retrace.WheelOdometry"
     (_, keyframes), *_ = received["/route/keyframes"]  # sent on subscription, though logged before it
     assert len(keyframes["poses"]) == 30
-    frames = {(tf["parent_frame_id"], tf["child_frame_id"]) for _, v in received["/tf"] for tf in v["transforms"]}
-    assert {("world", "odom"), ("odom", "base_link"), ("odom", "route")} <= frames
-    logs = [v for _, v in received["/log"]]
-    assert any(log["name"] == "planner/repeat" and log["message"] == "repeating route" for log in logs)
+    assert tf_frames(received) >= TF_FRAMES
+    assert repeating_logged(received)
