@@ -61,7 +61,8 @@ def test_sim_toml_brings_up_a_robot_to_drive(processes, tmp_path):
                              env={**os.environ, "RETRACE_ROBOT": "jackal"}, cwd=ROOT, capture_output=True,
                              text=True, timeout=90)
         assert use.returncode == 0 and "ok: active: smc" in use.stdout, use.stdout + use.stderr
-        received = asyncio.run(watch(port, {"/camera/image", "/tf", "/log"}, 30))[2]
-        assert {"/camera/image", "/tf", "/log"} <= set(received), sorted(received)
+        wanted = {"/camera/image", "/tf", "/log"}
+        received = asyncio.run(watch(port, lambda got: wanted <= set(got), 30))[2]
+        assert wanted <= set(received), sorted(received)
     finally:
         bus.close()
