@@ -67,8 +67,10 @@ class RepeatLocaliser:
 
     def __init__(self, poses: np.ndarray, bank: PreparedReference, config: PlannerConfig,
                  near_bank: PreparedReference | None = None) -> None:
-        if len(bank) != len(poses) or (near_bank is not None and len(near_bank) != len(poses)):
+        if len(bank) != len(poses):
             raise ValueError(f"{len(poses)} poses but {len(bank)} keyframe images")
+        if near_bank is not None and len(near_bank) != len(poses):
+            raise ValueError(f"{len(poses)} poses but {len(near_bank)} near-band keyframe images")
         self.near_bank = near_bank if config.offset_filter.enabled else None  # a second depth (offset filter)
         self.config = config
         self.path = TaughtPath(poses, config.turning_distance_m)
@@ -141,8 +143,10 @@ class RepeatLocaliser:
 
     def _to_odom(self, sample: ReferenceSample) -> ReferenceSample:
         x, y, yaw = compose(self.transform, (sample.x_m, sample.y_m, sample.yaw_rad))
-        return ReferenceSample(x, y, yaw, sample.vx_mps, sample.omega_radps, sample.ax_mps2, sample.alpha_radps2,
-                               sample.route_index, sample.progress, sample.stop)  # replace() costs 5× more
+        return ReferenceSample(x_m=x, y_m=y, yaw_rad=yaw, vx_mps=sample.vx_mps, omega_radps=sample.omega_radps,
+                               ax_mps2=sample.ax_mps2, alpha_radps2=sample.alpha_radps2,
+                               route_index=sample.route_index, progress=sample.progress,
+                               stop=sample.stop)  # replace() costs 5× more
 
     def _stop_sample(self) -> ReferenceSample:
         if self._held is None:
@@ -387,9 +391,9 @@ class RepeatLocaliser:
                                                     cfg.corrections.heading_gain * rate)
                     self.offset_covariance = estimate.covariance
                     rc, lateral = -estimate.heading_rad, estimate.lateral_m
-                    if self.near_bank is not None:
-                        rc, lateral = self._near_band(image, n, u, segment, taught, estimate,
-                                                      cfg.corrections.heading_gain * rate)
+                    near = self._near_band(image, n, u, segment, taught, estimate, cfg.corrections.heading_gain * rate)
+                    if near is not None:
+                        rc, lateral = rc - near.heading_rad, lateral + near.lateral_m
                 else:
                     rc = cfg.corrections.heading_gain * rate * delta
                 self.recent_headings.append(delta)
@@ -425,29 +429,30 @@ class RepeatLocaliser:
                                               cfg.image.correlation_threshold, False)
 
     def _near_band(self, image: np.ndarray, n: int, u: float, segment: int, taught: Pose,
-                   first: offset_filter.OffsetUpdate, max_gain: float) -> tuple[float, float]:
-        """(rc, lateral) after a second update from the near band's own offsets against keyframes
-        n−1 and n: ν' = ν + l₁/Z + h₁ once the first update's (l₁, h₁) is counted in the belief."""
-        assert self.near_bank is not None
+                   first: offset_filter.OffsetUpdate, max_gain: float) -> offset_filter.OffsetUpdate | None:
+        """The second update, from the near band's own offsets against keyframes n−1 and n (None
+        without a band or a usable band offset): ν' = ν + l₁/Z + h₁ once the first update's (l₁, h₁)
+        is counted in the belief."""
+        if self.near_bank is None:
+            return None
         cfg = self.config
-        rc, lateral = -first.heading_rad, first.lateral_m
         offsets, rhos = match_window(self.near_bank, image[-cfg.near_band.rows:], n - 1, n + 1)
         if float(np.max(rhos)) < cfg.corrections.min_correlation:
             self.rejected["near_band_weak_match"] += 1
-            return rc, lateral
+            return None
         delta = self._image_heading(offsets[0], offsets[1], rhos[0], rhos[1], n, u, taught)
         if delta == 0.0:
-            return rc, lateral
+            return None
         depth = self.near_noise.scene_depth_m
         delta += (self.path.left_offset(segment, taught) + first.lateral_m) / depth + first.heading_rad
         consistent = corrections.consistent_heading(delta, self.recent_near, cfg.corrections.heading_gate_deg)
         self.recent_near.append(delta)
         if not consistent:  # a lone false peak (a real offset is seen by every frame: the median)
             self.rejected["near_band_outside_gate"] += 1
-            return rc, lateral
+            return None
         second = offset_filter.update(self.offset_covariance, delta, self.near_noise, max_gain)
         self.offset_covariance = second.covariance
-        return rc - second.heading_rad, lateral + second.lateral_m
+        return second
 
     def _apply(self, rc: float, forward_m: float, left_m: float = 0.0) -> None:
         """Rotate the path about the robot by rc (CCW), slide it back by ``forward_m`` and right by ``left_m``.
